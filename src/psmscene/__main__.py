@@ -1,0 +1,5 @@
+import sys
+
+from psmscene.cli import main
+
+sys.exit(main())

@@ -1,0 +1,238 @@
+"""Every parameter of the method in one place, with its unit and the paper's default.
+
+Each field carries ``metadata``: ``unit`` and ``doc`` (and ``paper`` where the paper
+gives the value). ``Config.load(path)`` reads a TOML file whose tables mirror the
+sections below; ``Config.to_toml()`` writes one back. Stages receive their own section.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from psmscene.errors import ConfigError
+
+
+def param(default: Any, unit: str, doc: str, paper: str = "") -> Any:
+    """A config field with its unit, a one-line description and the paper reference."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "paper": paper})
+
+
+@dataclass
+class GridConfig:
+    """Working resolution of the per-pixel stages."""
+
+    stride: int = param(2, "px", "keep every stride-th pixel in rows and columns")
+
+
+@dataclass
+class GroundConfig:
+    """Ground-plane extraction (paper II-A)."""
+
+    normal_angle_max: float = param(
+        math.pi / 6, "rad", "max angle between a candidate's normal and N_appx", "II-A fn. 1"
+    )
+    normal_stride: int = param(4, "px", "grid spacing of the integral-image normals")
+    normal_window: int = param(5, "px", "half-size of the normal smoothing window (on that grid)")
+    ransac_iterations: int = param(64, "", "RANSAC plane hypotheses per frame")
+    inlier_distance: float = param(0.02, "m", "point-to-plane distance of a ground inlier")
+    inlier_distance_per_m2: float = param(
+        0.004, "m/m^2", "extra inlier tolerance per squared metre of depth (sensor noise)"
+    )
+    close_kernel: int = param(5, "px", "side of the morphological close on the working grid")
+    min_inlier_fraction: float = param(
+        0.03, "", "fewer ground inliers than this share of valid pixels: use the filtered plane"
+    )
+    filter_gain: float = param(
+        0.1, "", "exponential filter gain for height, pitch and roll (rigid mount)"
+    )
+    max_jump_height: float = param(0.05, "m", "measured height this far from the filter: reject")
+    max_jump_angle: float = param(0.05, "rad", "measured normal this far from the filter: reject")
+
+
+@dataclass
+class PoseConfig:
+    """3-DoF robot pose from KLT tracks and ICP (paper II-B)."""
+
+    max_corners: int = param(300, "", "Harris corners detected per frame")
+    corner_quality: float = param(0.01, "", "goodFeaturesToTrack quality level")
+    corner_min_distance: float = param(8.0, "px", "minimum spacing of corners")
+    klt_window: int = param(21, "px", "KLT window side")
+    klt_levels: int = param(3, "", "KLT pyramid levels")
+    forward_backward_max: float = param(1.0, "px", "max forward-backward KLT error")
+    ransac_iterations: int = param(100, "", "RANSAC iterations of the 3-DoF rigid fit")
+    ransac_threshold: float = param(0.04, "m", "inlier distance of a correspondence")
+    min_correspondences: int = param(10, "", "fewer inliers than this: constant-motion prediction")
+    icp_iterations: int = param(8, "", "ICP iterations (3 DoF)")
+    icp_points: int = param(1500, "", "non-ground points subsampled for ICP")
+    icp_max_distance: float = param(0.10, "m", "ICP correspondence gate")
+
+
+@dataclass
+class FeatureConfig:
+    """Vertical-plane and point-set features (paper II-D)."""
+
+    ceiling_margin: float = param(0.25, "m", "points this far above the camera may be ceiling")
+    max_height: float = param(2.2, "m", "points above this height are left out of the map")
+    min_height: float = param(0.05, "m", "points below this height belong to the ground")
+    map_cell: float = param(0.03, "m", "cell size of the ground-plane map fed to J-linkage")
+    min_cell_points: int = param(3, "", "map cells with fewer points are ignored")
+    line_inlier_distance: float = param(0.04, "m", "J-linkage inlier threshold")
+    jlinkage_samples: int = param(400, "", "minimal sets sampled by J-linkage")
+    jlinkage_neighbour_scale: float = param(
+        0.5, "m", "scale of the locality bias when sampling point pairs"
+    )
+    min_segment_length: float = param(0.3, "m", "shorter line segments are not features")
+    max_segment_gap: float = param(0.25, "m", "a line is split into segments at larger gaps")
+    cluster_distance: float = param(0.06, "m", "Euclidean clustering distance")
+    min_point_set_points: int = param(
+        100, "px (full res)", "clusters of more points form point-set features", "II-D"
+    )
+
+
+@dataclass
+class LikelihoodConfig:
+    """The clutter-aware likelihood, equations 4-8 and the appendix (paper II-G)."""
+
+    w_v: float = param(0.7, "", "importance of explaining vertical-plane features", "eq. 5 fn. 4")
+    w_c: float = param(0.3, "", "importance of explaining point-set features", "eq. 5 fn. 4")
+    sigma2: float = param(0.04, "m^2", "variance of the RMS explanation error", "eq. 7 fn. 5")
+    gamma: float = param(0.3, "1/wall", "decay rate of the simplicity term", "eq. 8 fn. 6")
+    n_max: float = param(10.0, "walls", "visible-wall count of maximum decay", "eq. 8 fn. 6")
+    epsilon: float = param(0.1, "m", "max error of an explained feature", "appendix")
+    angle_similar: float = param(
+        0.0873, "rad", "max angle between a wall and a feature it explains", "appendix"
+    )
+    point_set_fraction: float = param(
+        0.7, "", "share of a point set's points within epsilon of the wall", "appendix"
+    )
+    use_clutter: bool = param(
+        True, "", "False: coverage = 1 and accuracy over all features (paper III ablation)", "III"
+    )
+
+
+@dataclass
+class HypothesisConfig:
+    """Generation, refinement and the Bayesian filter (paper II-E, II-F, II-G)."""
+
+    children_every: int = param(10, "frames", "children are generated every N frames", "II-F")
+    max_hypotheses: int = param(40, "", "cap on the hypothesis set")
+    prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
+    merge_angle: float = param(0.035, "rad", "walls closer than this in angle may be duplicates")
+    merge_offset: float = param(0.05, "m", "walls closer than this in offset may be duplicates")
+    wall_alpha_var: float = param(0.03**2, "rad^2", "initial variance of a wall's alpha")
+    wall_d_var: float = param(0.05**2, "m^2", "initial variance of a wall's d")
+    process_alpha_var: float = param(1e-6, "rad^2/frame", "process noise of a wall's alpha")
+    process_d_var: float = param(1e-5, "m^2/frame", "process noise of a wall's d")
+    measurement_alpha_var: float = param(0.02**2, "rad^2", "feature alpha measurement variance")
+    measurement_d_var: float = param(0.03**2, "m^2", "feature d measurement variance")
+    associate_angle: float = param(0.0873, "rad", "wall-feature association angle gate", "II-E")
+    associate_offset: float = param(0.15, "m", "wall-feature association offset gate")
+    endpoint_gate: float = param(0.2, "m", "occluding endpoint measurement gate", "II-E")
+    endpoint_var: float = param(0.05**2, "m^2", "occluding endpoint measurement variance")
+
+
+@dataclass
+class OutputConfig:
+    """What `psmscene run` writes (CONTRACT.md section 2)."""
+
+    label_every: int = param(10, "frames", "labels are written for frames i % N == 0")
+    clutter_voxel: float = param(0.02, "m", "voxel size of the accumulated clutter cloud")
+    clutter_cluster_distance: float = param(0.1, "m", "clutter regions: clustering distance")
+    clutter_min_points: int = param(50, "", "smaller clutter regions are dropped")
+
+
+@dataclass
+class Config:
+    """The whole configuration. ``Config()`` is the paper's setting."""
+
+    grid: GridConfig = field(default_factory=GridConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    pose: PoseConfig = field(default_factory=PoseConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    likelihood: LikelihoodConfig = field(default_factory=LikelihoodConfig)
+    hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    @staticmethod
+    def from_dict(data: dict[str, Any], source: str = "config") -> Config:
+        """Build a Config from nested tables; unknown keys and wrong types are errors."""
+        cfg = Config()
+        for key, table in data.items():
+            if not hasattr(cfg, key) or not is_dataclass(getattr(cfg, key)):
+                raise ConfigError(source, f"unknown section [{key}]")
+            if not isinstance(table, dict):
+                raise ConfigError(source, f"[{key}] must be a table")
+            section = getattr(cfg, key)
+            setattr(cfg, key, _update_section(section, table, f"{source} [{key}]"))
+        return cfg
+
+    @staticmethod
+    def load(path: str | Path) -> Config:
+        """Read a TOML file; a missing file or a bad value is a ConfigError."""
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(p, "no such file") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(p, f"not valid TOML: {exc}") from None
+        return Config.from_dict(data, str(p))
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {
+            f.name: {
+                g.name: getattr(getattr(self, f.name), g.name)
+                for g in fields(getattr(self, f.name))
+            }
+            for f in fields(self)
+        }
+
+    def to_toml(self) -> str:
+        """The configuration as TOML, each value commented with its unit and meaning."""
+        lines: list[str] = []
+        for f in fields(self):
+            section = getattr(self, f.name)
+            lines.append(f"[{f.name}]")
+            for g in fields(section):
+                value = getattr(section, g.name)
+                meta = g.metadata
+                note = meta.get("doc", "")
+                if meta.get("unit"):
+                    note = f"{note} [{meta['unit']}]"
+                if meta.get("paper"):
+                    note = f"{note} (paper {meta['paper']})"
+                lines.append(f"{g.name} = {_toml_value(value)}  # {note}")
+            lines.append("")
+        return "\n".join(lines)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def _update_section(section: Any, table: dict[str, Any], where: str) -> Any:
+    known = {f.name: f for f in fields(section)}
+    changes: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(where, f"unknown key '{key}'")
+        default = known[key].default
+        expected = type(default) if default is not MISSING else type(value)
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
+            raise ConfigError(where, f"'{key}' must be {expected.__name__}, got {value!r}")
+        changes[key] = value
+    return replace(section, **changes)

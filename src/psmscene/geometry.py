@@ -1,0 +1,182 @@
+"""Small geometry helpers shared by every stage: map lines, SE(2) poses, rigid transforms.
+
+Conventions (DESIGN.md): camera frame x right, y down, z forward; local and world frames
+have the ground plane at z = 0 with z up. A line on the ground-plane map is
+``x cos(alpha) + y sin(alpha) = d`` with ``alpha`` in (-pi/2, pi/2] (paper eq. 1, 2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+HALF_PI = math.pi / 2.0
+
+
+def normalize_line(alpha: float, d: float) -> tuple[float, float]:
+    """Return the same line with ``alpha`` in (-pi/2, pi/2]; flips the sign of ``d`` if needed."""
+    a = math.remainder(alpha, 2.0 * math.pi)  # in [-pi, pi]
+    if a > HALF_PI:
+        a -= math.pi
+        d = -d
+    elif a <= -HALF_PI:
+        a += math.pi
+        d = -d
+    return a, d
+
+
+def line_normal(alpha: float) -> np.ndarray:
+    """Unit normal (cos alpha, sin alpha) of a map line."""
+    return np.array([math.cos(alpha), math.sin(alpha)])
+
+
+def line_direction(alpha: float) -> np.ndarray:
+    """Unit direction (-sin alpha, cos alpha) along a map line; positive along-line coordinate."""
+    return np.array([-math.sin(alpha), math.cos(alpha)])
+
+
+def line_through(p1: np.ndarray, p2: np.ndarray) -> tuple[float, float]:
+    """The normalised (alpha, d) of the map line through two distinct points."""
+    dx, dy = float(p2[0] - p1[0]), float(p2[1] - p1[1])
+    alpha = math.atan2(dx, -dy)  # normal is perpendicular to (dx, dy)
+    d = p1[0] * math.cos(alpha) + p1[1] * math.sin(alpha)
+    return normalize_line(alpha, float(d))
+
+
+def angle_difference(a1: float, a2: float) -> float:
+    """Unsigned difference of two line orientations, in [0, pi/2] (lines are undirected)."""
+    diff = abs(math.remainder(a1 - a2, math.pi))
+    return diff
+
+
+def signed_distance(alpha: float, d: float, points: np.ndarray) -> np.ndarray:
+    """Signed distance of (N, 2) map points to the line (positive on the normal's side)."""
+    pts = np.asarray(points, dtype=np.float64)
+    return pts[..., 0] * math.cos(alpha) + pts[..., 1] * math.sin(alpha) - d
+
+
+def along_line(alpha: float, d: float, points: np.ndarray) -> np.ndarray:
+    """Along-line coordinate t of (N, 2) points: ``p = d n + t u`` with u = line_direction."""
+    pts = np.asarray(points, dtype=np.float64)
+    return -pts[..., 0] * math.sin(alpha) + pts[..., 1] * math.cos(alpha)
+
+
+def point_on_line(alpha: float, d: float, t: float | np.ndarray) -> np.ndarray:
+    """Map point(s) at along-line coordinate ``t``."""
+    t_arr = np.asarray(t, dtype=np.float64)
+    n = line_normal(alpha)
+    u = line_direction(alpha)
+    return d * n + t_arr[..., None] * u
+
+
+def intersect_lines(a1: float, d1: float, a2: float, d2: float) -> np.ndarray | None:
+    """Intersection point of two map lines, or None if they are (nearly) parallel."""
+    m = np.array([[math.cos(a1), math.sin(a1)], [math.cos(a2), math.sin(a2)]])
+    det = float(np.linalg.det(m))
+    if abs(det) < 1e-9:
+        return None
+    return np.linalg.solve(m, np.array([d1, d2]))
+
+
+def transform_line(alpha: float, d: float, pose: Pose2) -> tuple[float, float]:
+    """Express a line given in the frame of ``pose`` (local) in the parent (world) frame."""
+    a_world = alpha + pose.theta
+    n_world = np.array([math.cos(a_world), math.sin(a_world)])
+    d_world = d + float(n_world @ np.array([pose.x, pose.y]))
+    return normalize_line(a_world, d_world)
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2:
+    """A planar pose (x, y, theta): the robot's local frame in the world frame (paper II-B).
+
+    ``world_point = R(theta) @ local_point + (x, y)``.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+
+    @staticmethod
+    def identity() -> Pose2:
+        return Pose2(0.0, 0.0, 0.0)
+
+    @staticmethod
+    def from_matrix(m: np.ndarray) -> Pose2:
+        """From a 3x3 homogeneous SE(2) matrix."""
+        return Pose2(float(m[0, 2]), float(m[1, 2]), math.atan2(float(m[1, 0]), float(m[0, 0])))
+
+    def matrix(self) -> np.ndarray:
+        """The 3x3 homogeneous SE(2) matrix."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return np.array([[c, -s, self.x], [s, c, self.y], [0.0, 0.0, 1.0]])
+
+    def matrix4(self) -> np.ndarray:
+        """The 4x4 rigid transform in 3D: rotation about z, translation in x-y."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        m = np.eye(4)
+        m[:2, :2] = [[c, -s], [s, c]]
+        m[0, 3], m[1, 3] = self.x, self.y
+        return m
+
+    def compose(self, other: Pose2) -> Pose2:
+        """``self * other``: apply ``other`` first, then ``self``."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2(
+            self.x + c * other.x - s * other.y,
+            self.y + s * other.x + c * other.y,
+            math.remainder(self.theta + other.theta, 2.0 * math.pi),
+        )
+
+    def inverse(self) -> Pose2:
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2(-c * self.x - s * self.y, s * self.x - c * self.y, -self.theta)
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Map (N, 2) or (N, 3) local points into the parent frame (z is unchanged)."""
+        pts = np.asarray(points, dtype=np.float64)
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        out = pts.copy()
+        out[..., 0] = c * pts[..., 0] - s * pts[..., 1] + self.x
+        out[..., 1] = s * pts[..., 0] + c * pts[..., 1] + self.y
+        return out
+
+
+def rigid_matrix(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """A 4x4 homogeneous transform from a 3x3 rotation and a translation."""
+    m = np.eye(4)
+    m[:3, :3] = rotation
+    m[:3, 3] = translation
+    return m
+
+
+def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 transform to (..., 3) points."""
+    pts = np.asarray(points)
+    return pts @ transform[:3, :3].T.astype(pts.dtype) + transform[:3, 3].astype(pts.dtype)
+
+
+def matrix_to_tum(transform: np.ndarray) -> tuple[float, ...]:
+    """(tx, ty, tz, qx, qy, qz, qw) of a 4x4 transform, Hamilton quaternion as TUM writes it."""
+    q = Rotation.from_matrix(transform[:3, :3]).as_quat()  # x, y, z, w
+    if q[3] < 0:
+        q = -q
+    t = transform[:3, 3]
+    return (
+        float(t[0]),
+        float(t[1]),
+        float(t[2]),
+        float(q[0]),
+        float(q[1]),
+        float(q[2]),
+        float(q[3]),
+    )
+
+
+def tum_to_matrix(values: np.ndarray) -> np.ndarray:
+    """4x4 transform from (tx, ty, tz, qx, qy, qz, qw)."""
+    v = np.asarray(values, dtype=np.float64)
+    return rigid_matrix(Rotation.from_quat(v[3:7]).as_matrix(), v[:3])

@@ -1,0 +1,1 @@
+"""Input and output at the edges: TUM sequences, trajectories, label PNGs, PLY, JSON (CONTRACT.md)."""

@@ -1,0 +1,55 @@
+"""uint16 label PNGs (CONTRACT.md section 2): 0 unlabelled, 1 ground, 2 clutter, 100+k wall k."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from psmscene.errors import InputError
+from psmscene.io.atomic import write_bytes_atomic
+
+UNLABELLED = 0
+GROUND = 1
+CLUTTER = 2
+WALL_BASE = 100
+MAX_WALL_ID = 65000
+
+
+def wall_label(wall_id: int) -> int:
+    """The label value of wall ``wall_id``."""
+    if not 0 <= wall_id < MAX_WALL_ID:
+        raise ValueError(f"wall id {wall_id} outside [0, {MAX_WALL_ID})")
+    return WALL_BASE + wall_id
+
+
+def write_label_png(path: str | Path, labels: np.ndarray) -> None:
+    """Write an (H, W) label image as a 16-bit PNG, atomically."""
+    arr = np.asarray(labels)
+    if arr.ndim != 2:
+        raise ValueError(f"label image must be 2-D, got shape {arr.shape}")
+    if arr.dtype != np.uint16:
+        if arr.size and (arr.min() < 0 or arr.max() > 65535):
+            raise ValueError("label values must fit in uint16")
+        arr = arr.astype(np.uint16)
+    ok, buf = cv2.imencode(".png", arr, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise OSError(f"could not encode {path}")
+    write_bytes_atomic(path, buf.tobytes())
+
+
+def read_label_png(path: str | Path) -> np.ndarray:
+    """Read a 16-bit label PNG as (H, W) uint16; a bad file is an InputError."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(p, "no such label image")
+    data = np.fromfile(p, dtype=np.uint8)
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if img is None:
+        raise InputError(p, "not a readable PNG (truncated or corrupt)")
+    if img.ndim != 2 or img.dtype != np.uint16:
+        raise InputError(
+            p, f"label image must be single-channel 16-bit, got {img.dtype} {img.shape}"
+        )
+    return img
