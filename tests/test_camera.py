@@ -1,0 +1,28 @@
+import numpy as np
+
+from psmscene.camera import backproject, project
+from psmscene.frames import CameraIntrinsics
+
+CAM = CameraIntrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
+
+
+def test_backproject_then_project_is_identity() -> None:
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.5, 4.5, (480, 640)).astype(np.float32)
+    for stride in (1, 2, 4):
+        pts = backproject(depth, CAM, stride)
+        u, v = project(pts.reshape(-1, 3), CAM)
+        rows, cols = np.mgrid[0:480:stride, 0:640:stride]
+        assert np.allclose(u, cols.ravel(), atol=1e-3)
+        assert np.allclose(v, rows.ravel(), atol=1e-3)
+        assert np.allclose(pts[..., 2], depth[::stride, ::stride])
+
+
+def test_subsampled_intrinsics_match_grid() -> None:
+    sub = CAM.subsampled(4)
+    assert (sub.width, sub.height) == (160, 120)
+    depth = np.full((480, 640), 2.0, np.float32)
+    pts = backproject(depth, CAM, 4)
+    u, v = project(pts.reshape(-1, 3), sub)
+    rows, cols = np.mgrid[0:120, 0:160]
+    assert np.allclose(u, cols.ravel(), atol=1e-3) and np.allclose(v, rows.ravel(), atol=1e-3)
