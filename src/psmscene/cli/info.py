@@ -30,7 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "info",
         help="summarise an RGB-D sequence folder and check it against the data contract",
-        description=__doc__.split("\n\n")[1] if __doc__ else None,
+        description="Summarise a TUM-layout RGB-D folder: frames, rate, camera, valid depth "
+        "and its range, ground truth present. Validates the folder as `psmscene run` would; "
+        "depth statistics come from at most --sample frames spread evenly.",
     )
     p.add_argument("seq", metavar="SEQ", help="TUM-layout sequence folder (rgb.txt, depth.txt)")
     p.add_argument(
@@ -123,7 +125,9 @@ def count_unreadable(seq: RGBDSequence) -> list[int]:
     return bad
 
 
-def summarise(seq: RGBDSequence, sample: int = DEFAULT_SAMPLE, check_all: bool = False) -> dict:
+def summarise(
+    seq: RGBDSequence, sample: int = DEFAULT_SAMPLE, check_all: bool = False
+) -> dict[str, Any]:
     """The ``info`` summary of an opened sequence as a JSON-ready dict."""
     stats = depth_statistics(seq, sample_indices(len(seq), sample))
     unreadable = count_unreadable(seq) if check_all else stats["unreadable"]
@@ -155,7 +159,7 @@ def summarise(seq: RGBDSequence, sample: int = DEFAULT_SAMPLE, check_all: bool =
     }
 
 
-def format_text(info: dict) -> str:
+def format_text(info: dict[str, Any]) -> str:
     """The human-readable ``info`` report."""
     c = info["camera"]
     rate = "n/a (one frame)" if info["rate_hz"] is None else f"{info['rate_hz']:.2f} Hz (median)"

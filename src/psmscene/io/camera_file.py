@@ -115,7 +115,7 @@ def resolve_camera(
     if not p.exists():
         raise InputError(
             p,
-            "no such file; for a TUM benchmark folder pass --camera fr1, fr2 or fr3 "
-            "(or camera='fr1' in Python)",
+            "no such file; for a TUM benchmark folder give the camera preset: "
+            "--camera fr1, fr2 or fr3",
         )
     return read_camera_json(p), CAMERA_FILE
