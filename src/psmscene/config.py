@@ -133,6 +133,46 @@ class HypothesisConfig:
     associate_offset: float = param(0.15, "m", "wall-feature association offset gate")
     endpoint_gate: float = param(0.2, "m", "occluding endpoint measurement gate", "II-E")
     endpoint_var: float = param(0.05**2, "m^2", "occluding endpoint measurement variance")
+    min_candidate_length: float = param(0.3, "m", "shorter features do not propose walls")
+    candidate_angle: float = param(0.0873, "rad", "features this parallel may lie on one wall")
+    candidate_offset: float = param(0.10, "m", "features this close to a line lie on it")
+    max_candidates: int = param(8, "", "wall candidates per frame (longest support first)")
+    max_simple: int = param(80, "", "cap on the simple hypotheses of one frame")
+    min_corner_angle: float = param(0.5, "rad", "walls meeting at a dihedral corner differ this much")
+    corner_gate: float = param(1.5, "m", "a corner may lie this far beyond a wall's seen extent")
+    corner_gate_inside: float = param(0.3, "m", "or this far inside it")
+    corner_inside_share: float = param(0.25, "", "but not deeper than this share of its length")
+    min_corridor_width: float = param(0.8, "m", "two parallel walls of a corridor are this far apart")
+    min_wall_length: float = param(0.1, "m", "shorter wall segments are dropped")
+    max_violated_share: float = param(
+        0.6, "", "a segment the camera sees through over more of its rays than this is removed"
+    )
+    end_probe_step: float = param(0.15, "m", "spacing of the probes that type a wall end")
+    end_probes: int = param(3, "", "probes beyond a wall end; most must see past it: occluding")
+    extend_gap: float = param(0.3, "m", "a feature this close beyond an indefinite end extends it")
+    min_opening: float = param(0.3, "m", "a collinear feature this far past an occluding end: new segment")
+    max_parents: int = param(10, "", "most probable hypotheses that get children")
+    need_feature_length: float = param(
+        1.0, "m", "an unexplained feature this long triggers generation at once"
+    )
+
+
+@dataclass
+class FreeSpaceConfig:
+    """Observed free space and the walls that would hide it (physical validity, II-F)."""
+
+    azimuth_step: float = param(0.005, "rad", "width of an azimuth bin of the free-space profile")
+    fov_margin: float = param(0.05, "rad", "profile margin beyond the horizontal field of view")
+    range_step: float = param(0.05, "m", "range bin of the free-space profile")
+    max_range: float = param(6.0, "m", "points and walls beyond this range are ignored")
+    min_range: float = param(0.2, "m", "points nearer than this are ignored")
+    margin: float = param(0.10, "m", "a point this far behind a wall (perpendicular) is behind it")
+    margin_per_m2: float = param(0.006, "m/m^2", "extra margin per squared metre of range (noise)")
+    min_incidence_cos: float = param(0.15, "", "floor of |cos| of the ray-to-normal angle")
+    min_points: int = param(6, "points", "points behind a wall along a ray for a violation")
+    min_share: float = param(0.05, "", "share of the ray's points behind the wall for a violation")
+    min_rays: int = param(3, "rays", "consecutive violated rays that make a violated interval")
+    point_stride: int = param(2, "", "subsample of the working grid used for the profile")
 
 
 @dataclass
@@ -143,6 +183,8 @@ class OutputConfig:
     clutter_voxel: float = param(0.02, "m", "voxel size of the accumulated clutter cloud")
     clutter_cluster_distance: float = param(0.1, "m", "clutter regions: clustering distance")
     clutter_min_points: int = param(50, "", "smaller clutter regions are dropped")
+    clutter_margin: float = param(0.10, "m", "a pixel this far in front of the model may be clutter")
+    clutter_margin_per_m2: float = param(0.01, "m/m^2", "extra clutter margin per squared metre")
 
 
 @dataclass
@@ -155,6 +197,7 @@ class Config:
     features: FeatureConfig = field(default_factory=FeatureConfig)
     likelihood: LikelihoodConfig = field(default_factory=LikelihoodConfig)
     hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
+    freespace: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
 
     @staticmethod

@@ -1,0 +1,169 @@
+"""Free space seen in a frame, and the walls that would hide it (paper II-F: physical validity).
+
+A PSM wall is a vertical plane from the floor to the ceiling. A hypothesis whose wall
+segment lies between the camera and something the camera actually observed (a point on
+the floor, on another wall, on clutter) is physically impossible: the wall would have
+hidden that point. This is how generated hypotheses are rejected (paper II-F: "physically
+impossible hypotheses are rejected") and how openings are found: where the camera sees
+*through* the line of a wall, the wall has an opening (a doorway), or ends.
+
+Every valid point of a frame (ground included) is binned on the ground-plane map by its
+azimuth from the camera's map position and its horizontal range. For each azimuth bin,
+``beyond[a, k]`` counts the points at range >= k * range_step, so "how many observed
+points lie behind this wall along this ray" is one lookup.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from psmscene.config import FreeSpaceConfig
+
+
+@dataclass(slots=True)
+class FreeSpaceProfile:
+    """Azimuth-binned range histogram of one frame's observed points (world map frame)."""
+
+    origin: np.ndarray  # (2,) camera centre projected on the map
+    az_start: float  # world azimuth of the lower edge of bin 0, radians
+    az_step: float  # radians per azimuth bin
+    range_step: float  # metres per range bin
+    beyond: np.ndarray  # (A, K + 1) int32: points of bin a at range >= k * range_step
+    total: np.ndarray  # (A,) int32: points per azimuth bin
+    nearest: np.ndarray  # (A,) float64: smallest range observed in the bin (inf if none)
+    farthest: np.ndarray  # (A,) float64: largest range observed in the bin (0 if none)
+
+    @property
+    def n_bins(self) -> int:
+        return int(self.total.size)
+
+    def bin_centres(self) -> np.ndarray:
+        """World azimuth of each bin's centre ray."""
+        return self.az_start + (np.arange(self.n_bins) + 0.5) * self.az_step
+
+    def bin_of(self, azimuth: np.ndarray) -> np.ndarray:
+        """Bin index of world azimuths (-1 outside the profile)."""
+        rel = np.remainder(np.asarray(azimuth) - self.az_start, 2.0 * math.pi)
+        idx = np.floor(rel / self.az_step).astype(np.int64)
+        idx[(idx < 0) | (idx >= self.n_bins)] = -1
+        return idx
+
+    def count_beyond(self, bins: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """Observed points of each bin at a range of at least ``ranges`` (same shapes)."""
+        k = np.ceil(np.asarray(ranges) / self.range_step).astype(np.int64)
+        k = np.clip(k, 0, self.beyond.shape[1] - 1)
+        return self.beyond[bins, k]
+
+
+def build_profile(
+    points_world: np.ndarray,
+    origin_xy: np.ndarray,
+    heading: float,
+    fov: float,
+    cfg: FreeSpaceConfig,
+) -> FreeSpaceProfile:
+    """Bin (N, 3) observed world points by azimuth and range around ``origin_xy``.
+
+    The profile spans the horizontal field of view ``fov`` around ``heading`` plus a
+    margin of ``cfg.fov_margin`` on each side (a pitched camera sees a little wider on
+    the floor near the image corners).
+    """
+    origin = np.asarray(origin_xy, dtype=np.float64)[:2]
+    half = fov / 2.0 + cfg.fov_margin
+    n_bins = max(1, int(math.ceil(2.0 * half / cfg.azimuth_step)))
+    az_step = 2.0 * half / n_bins
+    az_start = heading - half
+    n_range = int(math.ceil(cfg.max_range / cfg.range_step)) + 1
+    pts = np.asarray(points_world)
+    dx = pts[:, 0].astype(np.float64) - origin[0]
+    dy = pts[:, 1].astype(np.float64) - origin[1]
+    rng = np.hypot(dx, dy)
+    rel = np.remainder(np.arctan2(dy, dx) - az_start, 2.0 * math.pi)
+    a_idx = np.floor(rel / az_step).astype(np.int64)
+    keep = (a_idx >= 0) & (a_idx < n_bins) & (rng > cfg.min_range)
+    a_idx = a_idx[keep]
+    rng = rng[keep]
+    r_idx = np.minimum((rng / cfg.range_step).astype(np.int64), n_range - 1)
+    hist = np.bincount(a_idx * n_range + r_idx, minlength=n_bins * n_range).reshape(
+        n_bins, n_range
+    )
+    beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
+    beyond[:, :n_range] = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1]
+    total = beyond[:, 0].copy()
+    nearest = np.full(n_bins, np.inf)
+    farthest = np.zeros(n_bins)
+    if a_idx.size:
+        np.minimum.at(nearest, a_idx, rng)
+        np.maximum.at(farthest, a_idx, rng)
+    return FreeSpaceProfile(origin, az_start, az_step, cfg.range_step, beyond, total, nearest, farthest)
+
+
+@dataclass(slots=True)
+class SegmentRays:
+    """The profile's rays that cross one wall segment."""
+
+    bins: np.ndarray  # (B,) azimuth bin indices
+    t: np.ndarray  # (B,) along-line coordinate where each ray crosses the wall
+    distance: np.ndarray  # (B,) range from the camera to the crossing
+    behind: np.ndarray  # (B,) observed points clearly behind the wall along the ray
+    total: np.ndarray  # (B,) observed points along the ray
+    violated: np.ndarray  # (B,) bool: the ray sees through the wall
+
+
+def rays_through_segment(
+    profile: FreeSpaceProfile,
+    alpha: float,
+    d: float,
+    t0: float,
+    t1: float,
+    cfg: FreeSpaceConfig,
+) -> SegmentRays:
+    """Which centre rays of the profile cross the wall segment [t0, t1], and what lies behind.
+
+    A point counts as *behind* when it is farther along the ray than the wall by more than
+    the margin, measured perpendicular to the wall (``margin + margin_per_m2 * r^2``)
+    and converted to a distance along the ray by the incidence angle.
+    """
+    az = profile.bin_centres()
+    ray = np.stack([np.cos(az), np.sin(az)], axis=1)
+    n = np.array([math.cos(alpha), math.sin(alpha)])
+    u = np.array([-math.sin(alpha), math.cos(alpha)])
+    o = profile.origin
+    cos_inc = ray @ n  # (A,)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (d - o @ n) / cos_inc  # distance along the ray to the wall line
+    hit = o[None, :] + lam[:, None] * ray
+    t_hit = hit @ u
+    ok = np.isfinite(lam) & (lam > 0) & (t_hit >= t0) & (t_hit <= t1) & (lam < cfg.max_range)
+    bins = np.flatnonzero(ok)
+    lam_b = lam[bins]
+    inc = np.maximum(np.abs(cos_inc[bins]), cfg.min_incidence_cos)
+    margin = (cfg.margin + cfg.margin_per_m2 * lam_b**2) / inc
+    behind = profile.count_beyond(bins, lam_b + margin)
+    total = profile.total[bins]
+    violated = (behind >= cfg.min_points) & (behind >= cfg.min_share * np.maximum(total, 1))
+    return SegmentRays(bins, t_hit[bins], lam_b, behind, total, violated)
+
+
+def violated_intervals(rays: SegmentRays, cfg: FreeSpaceConfig) -> list[tuple[float, float]]:
+    """Along-line intervals of consecutive violated rays (at least ``min_rays`` of them)."""
+    if rays.bins.size == 0:
+        return []
+    out: list[tuple[float, float]] = []
+    v, bins, n = rays.violated, rays.bins, rays.bins.size
+    i = 0
+    while i < n:
+        if not v[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and v[j + 1] and bins[j + 1] == bins[j] + 1:
+            j += 1
+        if j - i + 1 >= cfg.min_rays:
+            ts = rays.t[i : j + 1]
+            out.append((float(ts.min()), float(ts.max())))
+        i = j + 1
+    return out

@@ -1,0 +1,395 @@
+"""Generating PSM hypotheses from vertical-plane features (paper II-F).
+
+* **Wall candidates**: the vertical-plane features of a frame grouped into lines (collinear
+  features — a wall seen in pieces between clutter — make one candidate).
+* **Simple hypotheses** (first frame, and whenever the set is empty): one wall; two
+  parallel walls on opposite sides of the robot (a corridor); two or three walls, each
+  meeting its neighbour at a dihedral endpoint (a corner, an intersection).
+* **Children** (every ``children_every`` frames): a hypothesis combined with a simple
+  hypothesis of the current frame (the walls it lacks are added and joined to its walls
+  at dihedral endpoints); and *repairs*: where the camera sees through a wall, the wall
+  gets an opening, is shortened, or — if the camera sees through most of it — is removed
+  (:func:`repair_violations`).
+
+Physically impossible hypotheses (walls crossing, the robot inside a wall, a wall hiding
+what the camera observed) are rejected.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psmscene.config import Config
+from psmscene.frames import VerticalPlaneFeature
+from psmscene.geometry import (
+    along_line,
+    angle_difference,
+    intersect_lines,
+    line_normal,
+    normalize_line,
+    point_on_line,
+    signed_distance,
+)
+from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment, violated_intervals
+from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment, validity_problems
+
+
+@dataclass
+class IdSource:
+    """Fresh ids for hypotheses and walls (unique over a run)."""
+
+    next_hypothesis: int = 0
+    next_wall: int = 0
+
+    def hypothesis(self) -> int:
+        self.next_hypothesis += 1
+        return self.next_hypothesis - 1
+
+    def wall(self) -> int:
+        self.next_wall = (self.next_wall + 1) % 65000
+        return (self.next_wall - 1) % 65000
+
+
+@dataclass(slots=True)
+class WallCandidate:
+    """A line on the map supported by one or more collinear vertical-plane features."""
+
+    alpha: float
+    d: float
+    t0: float  # extent of the supporting features along the line
+    t1: float
+    members: list[int] = field(default_factory=list)  # indices into the frame's features
+    support: float = 0.0  # total length of the members, metres
+
+    @property
+    def centre(self) -> np.ndarray:
+        return point_on_line(self.alpha, self.d, 0.5 * (self.t0 + self.t1))
+
+
+def _fit_line(points: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
+    """Weighted total-least-squares line through (N, 2) points."""
+    w = weights / weights.sum()
+    c = w @ points
+    q = points - c
+    cov = (q * w[:, None]).T @ q
+    evals, evecs = np.linalg.eigh(cov)
+    n = evecs[:, 0]  # normal: smallest eigenvalue
+    alpha = math.atan2(n[1], n[0])
+    return normalize_line(alpha, float(n @ c))
+
+
+def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[WallCandidate]:
+    """Group the frame's vertical-plane features into lines (longest first)."""
+    g = cfg.hypotheses
+    order = sorted(range(len(features)), key=lambda i: -features[i].length)
+    cands: list[WallCandidate] = []
+    ends: list[list[np.ndarray]] = []
+    for i in order:
+        f = features[i]
+        if f.length < g.min_candidate_length:
+            continue
+        for k, c in enumerate(cands):
+            if angle_difference(c.alpha, f.alpha) > g.candidate_angle:
+                continue
+            off = signed_distance(c.alpha, c.d, np.stack([f.start, f.end]))
+            if np.max(np.abs(off)) > g.candidate_offset:
+                continue
+            ends[k].extend([f.start, f.end])
+            c.members.append(i)
+            c.support += f.length
+            pts = np.stack(ends[k])
+            wts = np.repeat([features[j].length for j in c.members], 2)
+            c.alpha, c.d = _fit_line(pts, wts)
+            t = along_line(c.alpha, c.d, pts)
+            c.t0, c.t1 = float(t.min()), float(t.max())
+            break
+        else:
+            alpha, d = normalize_line(f.alpha, f.d)
+            t = along_line(alpha, d, np.stack([f.start, f.end]))
+            cands.append(WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length))
+            ends.append([f.start, f.end])
+    cands.sort(key=lambda c: -c.support)
+    return cands[: g.max_candidates]
+
+
+def end_type(
+    alpha: float, d: float, t_end: float, outward: float, profile: FreeSpaceProfile, cfg: Config
+) -> EndpointType:
+    """Type of a wall end seen in this frame: *occluding* if the camera sees past it (points
+    observed behind the wall's line just beyond the end), else *indefinite* (out of view,
+    hidden by something nearer, or nothing observed there)."""
+    g = cfg.hypotheses
+    seen_past = 0
+    probes = [g.end_probe_step * (k + 1) for k in range(g.end_probes)]
+    for dist in probes:
+        t = t_end + outward * dist
+        p = point_on_line(alpha, d, t)
+        rel = p - profile.origin
+        b = profile.bin_of(np.array([math.atan2(rel[1], rel[0])]))
+        if b[0] < 0:
+            return EndpointType.INDEFINITE
+        r = float(np.hypot(rel[0], rel[1]))
+        ray = rel / max(r, 1e-9)
+        inc = max(abs(float(ray @ line_normal(alpha))), cfg.freespace.min_incidence_cos)
+        margin = (cfg.freespace.margin + cfg.freespace.margin_per_m2 * r * r) / inc
+        behind = int(profile.count_beyond(b, np.array([r + margin]))[0])
+        total = int(profile.total[b[0]])
+        if behind >= cfg.freespace.min_points and behind >= cfg.freespace.min_share * max(total, 1):
+            seen_past += 1
+    return EndpointType.OCCLUDING if seen_past * 2 > len(probes) else EndpointType.INDEFINITE
+
+
+def wall_from_candidate(
+    c: WallCandidate, wall_id: int, profile: FreeSpaceProfile, cfg: Config
+) -> Wall:
+    """A one-segment wall over the candidate's extent, ends typed from the free space."""
+    g = cfg.hypotheses
+    start = Endpoint(c.t0, end_type(c.alpha, c.d, c.t0, -1.0, profile, cfg))
+    end = Endpoint(c.t1, end_type(c.alpha, c.d, c.t1, +1.0, profile, cfg))
+    for e in (start, end):
+        if e.type is EndpointType.OCCLUDING:
+            e.var = g.endpoint_var
+    cov = np.diag([g.wall_alpha_var, g.wall_d_var])
+    return Wall(wall_id, c.alpha, c.d, cov, [WallSegment(start, end)])
+
+
+def _corner(a: Wall, b: Wall, cfg: Config) -> tuple[float, float, int, int] | None:
+    """Where walls a and b could meet at a dihedral corner: (t on a, t on b, end of a, end of b)
+    with end 0 = start, 1 = end of the wall's extent; None if not plausible."""
+    g = cfg.hypotheses
+    if angle_difference(a.alpha, b.alpha) < g.min_corner_angle:
+        return None
+    x = intersect_lines(a.alpha, a.d, b.alpha, b.d)
+    if x is None:
+        return None
+    result = []
+    for w in (a, b):
+        t = float(along_line(w.alpha, w.d, x))
+        lo, hi = w.extent
+        length = hi - lo
+        # the corner must be near one end: beyond it by at most the gate, or inside the
+        # extent by at most a share of the length
+        inside = min(g.corner_gate_inside, g.corner_inside_share * length)
+        if lo - g.corner_gate <= t <= lo + inside:
+            result.append((t, 0))
+        elif hi - inside <= t <= hi + g.corner_gate:
+            result.append((t, 1))
+        else:
+            return None
+    (ta, ea), (tb, eb) = result
+    return ta, tb, ea, eb
+
+
+def _set_end(w: Wall, which: int, t: float, etype: EndpointType, partner: int | None) -> None:
+    """Move the first (which = 0) or last (1) end of ``w`` to ``t``; segments beyond go."""
+    if which == 0:
+        keep = [s for s in w.segments if s.end.t > t] or w.segments[:1]
+        keep[0].start = Endpoint(t, etype, 0.0, partner)
+    else:
+        keep = [s for s in w.segments if s.start.t < t] or w.segments[-1:]
+        keep[-1].end = Endpoint(t, etype, 0.0, partner)
+    w.segments = keep
+
+
+def join_at_corner(a: Wall, b: Wall, cfg: Config) -> bool:
+    """Extend or trim walls a and b to meet at a dihedral endpoint, if plausible."""
+    corner = _corner(a, b, cfg)
+    if corner is None:
+        return False
+    ta, tb, ea, eb = corner
+    _set_end(a, ea, ta, EndpointType.DIHEDRAL, b.id)
+    _set_end(b, eb, tb, EndpointType.DIHEDRAL, a.id)
+    return all(s.end.t - s.start.t > cfg.hypotheses.min_wall_length for s in a.segments + b.segments)
+
+
+def _has_dihedral(w: Wall, which: int) -> bool:
+    seg = w.segments[0] if which == 0 else w.segments[-1]
+    e = seg.start if which == 0 else seg.end
+    return e.type is EndpointType.DIHEDRAL
+
+
+def connect_corners(h: PSMHypothesis, cfg: Config) -> None:
+    """Join every pair of walls of ``h`` whose free ends meet plausibly at a corner."""
+    for a, b in itertools.combinations(h.walls, 2):
+        corner = _corner(a, b, cfg)
+        if corner is None:
+            continue
+        _, _, ea, eb = corner
+        if _has_dihedral(a, ea) or _has_dihedral(b, eb):
+            continue
+        join_at_corner(a, b, cfg)
+
+
+def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> bool:
+    """Physically possible (model.validity_problems) and hides nothing the camera observed."""
+    if validity_problems(h, profile.origin, cfg.visibility):
+        return False
+    for w in h.walls:
+        for s in w.segments:
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
+            if violated_intervals(rays, cfg.freespace):
+                return False
+    return True
+
+
+def simple_hypotheses(
+    candidates: list[WallCandidate],
+    profile: FreeSpaceProfile,
+    ids: IdSource,
+    frame_index: int,
+    cfg: Config,
+) -> list[PSMHypothesis]:
+    """The simple hypotheses of a frame (paper II-F): one wall, two parallel walls, or two
+    or three walls joined at dihedral endpoints; only the physically consistent ones."""
+    g = cfg.hypotheses
+    walls = [wall_from_candidate(c, ids.wall(), profile, cfg) for c in candidates]
+    sets: list[list[Wall]] = [[w.copy()] for w in walls]
+    cam = profile.origin
+    n = len(walls)
+    for i, j in itertools.combinations(range(n), 2):
+        a, b = walls[i], walls[j]
+        if angle_difference(a.alpha, b.alpha) <= g.candidate_angle:
+            sa = float(signed_distance(a.alpha, a.d, cam[None])[0])
+            sb = float(signed_distance(b.alpha, b.d, cam[None])[0])
+            sep = abs(sa - sb * math.cos(a.alpha - b.alpha))
+            if sa * sb * math.cos(a.alpha - b.alpha) < 0 and sep >= g.min_corridor_width:
+                sets.append([a.copy(), b.copy()])
+            continue
+        ac, bc = a.copy(), b.copy()
+        if join_at_corner(ac, bc, cfg):
+            sets.append([ac, bc])
+    for i, j, k in itertools.permutations(range(n), 3):
+        if i > k:  # a chain and its reverse are the same hypothesis
+            continue
+        a, b, c = walls[i].copy(), walls[j].copy(), walls[k].copy()
+        ab = _corner(a, b, cfg)
+        bc = _corner(b, c, cfg)
+        if ab is None or bc is None or ab[3] == bc[2]:
+            continue  # the middle wall must meet its neighbours at opposite ends
+        if join_at_corner(a, b, cfg) and join_at_corner(b, c, cfg):
+            sets.append([a, b, c])
+    out: list[PSMHypothesis] = []
+    seen: set[tuple] = set()
+    for ws in sets:
+        h = PSMHypothesis(ids.hypothesis(), ws, 0.0, None, frame_index)
+        sig = h.signature()
+        if sig in seen or not is_consistent(h, profile, cfg):
+            continue
+        seen.add(sig)
+        out.append(h)
+        if len(out) >= g.max_simple:
+            break
+    return out
+
+
+def _similar(w: Wall, other: Wall, cfg: Config) -> bool:
+    """Two walls on (nearly) the same line near w's extent."""
+    g = cfg.hypotheses
+    if angle_difference(w.alpha, other.alpha) > g.candidate_angle:
+        return False
+    lo, hi = w.extent
+    pts = point_on_line(w.alpha, w.d, np.array([lo, hi]))
+    return bool(np.max(np.abs(signed_distance(other.alpha, other.d, pts))) <= g.candidate_offset)
+
+
+def combine(
+    parent: PSMHypothesis,
+    simple: PSMHypothesis,
+    profile: FreeSpaceProfile,
+    ids: IdSource,
+    frame_index: int,
+    cfg: Config,
+) -> PSMHypothesis | None:
+    """A child of ``parent`` with the walls of ``simple`` that it lacks (paper II-F), joined
+    to its walls at dihedral endpoints; None if nothing new or not consistent."""
+    new_walls = [w for w in simple.walls if not any(_similar(w, pw, cfg) for pw in parent.walls)]
+    if not new_walls:
+        return None
+    child = parent.copy()
+    child.id = ids.hypothesis()
+    child.parent = parent.id
+    child.born = frame_index
+    for w in new_walls:
+        child.walls.append(w.copy())
+    connect_corners(child, cfg)
+    child.update_dihedral_endpoints()
+    if not is_consistent(child, profile, cfg):
+        return None
+    return child
+
+
+def repair_violations(
+    h: PSMHypothesis, profile: FreeSpaceProfile, ids: IdSource, frame_index: int, cfg: Config
+) -> PSMHypothesis | None:
+    """If the camera sees through walls of ``h``, the repaired child; else None.
+
+    A violated interval of a segment becomes an opening (the segment is split, the new ends
+    occluding); at a segment's end it shortens the segment; if it covers more than
+    ``max_violated_share`` of the rays that cross the segment, the segment is removed (a
+    wall without segments is removed). Dihedral partners of removed ends become occluding.
+    """
+    g = cfg.hypotheses
+    changed = False
+    child = h.copy()
+    for w in child.walls:
+        new_segments: list[WallSegment] = []
+        for s in w.segments:
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
+            intervals = violated_intervals(rays, cfg.freespace)
+            if not intervals:
+                new_segments.append(s)
+                continue
+            changed = True
+            n_bad = int(rays.violated.sum())
+            if n_bad > g.max_violated_share * max(rays.bins.size, 1):
+                continue  # the camera sees through most of it: drop the segment
+            pieces = [s]
+            for ta, tb in intervals:
+                next_pieces = []
+                for p in pieces:
+                    if tb < p.start.t or ta > p.end.t:
+                        next_pieces.append(p)
+                        continue
+                    if ta - p.start.t >= g.min_wall_length:
+                        next_pieces.append(
+                            WallSegment(p.start, Endpoint(ta, EndpointType.OCCLUDING, g.endpoint_var))
+                        )
+                    if p.end.t - tb >= g.min_wall_length:
+                        next_pieces.append(
+                            WallSegment(Endpoint(tb, EndpointType.OCCLUDING, g.endpoint_var), p.end)
+                        )
+                pieces = next_pieces
+            new_segments.extend(pieces)
+        w.segments = new_segments
+    if not changed:
+        return None
+    child.walls = [w for w in child.walls if w.segments]
+    kept = {w.id: w for w in child.walls}
+    for w in child.walls:
+        for s in w.segments:
+            for e in (s.start, s.end):
+                if e.type is EndpointType.DIHEDRAL and e.partner is not None:
+                    partner = kept.get(e.partner)
+                    x = None if partner is None else _partner_has_end_at(partner, w, e)
+                    if not x:
+                        e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
+    child.id = ids.hypothesis()
+    child.parent = h.id
+    child.born = frame_index
+    return child
+
+
+def _partner_has_end_at(partner: Wall, w: Wall, e: Endpoint) -> bool:
+    """Does ``partner`` still have a dihedral end joined to wall ``w`` near endpoint ``e``?"""
+    p = point_on_line(w.alpha, w.d, e.t)
+    for s in partner.segments:
+        for pe in (s.start, s.end):
+            if pe.type is EndpointType.DIHEDRAL and pe.partner == w.id:
+                q = point_on_line(partner.alpha, partner.d, pe.t)
+                if float(np.hypot(*(p - q))) < 0.2:
+                    return True
+    return False

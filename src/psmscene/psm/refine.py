@@ -1,0 +1,181 @@
+"""Refining a hypothesis with the current frame's vertical-plane features (paper II-E).
+
+Each visible wall is associated with the features whose map lines are similar to it; an
+EKF updates the wall's (alpha, d) from each associated feature's line. Then occluding
+endpoints are updated from the nearest projected feature endpoint within
+``endpoint_gate`` (0.2 m in the paper), indefinite endpoints are pushed out to cover the
+associated features (the wall has been seen to continue), and a feature lying on the
+wall's line beyond an occluding end becomes a new segment of the wall (the wall continues
+after an opening).
+
+The measurement of a wall by a feature: the feature's line, with angle variance
+``measurement_alpha_var * (1 m / length)^2`` and normal-offset variance
+``measurement_d_var`` at the feature's centre, propagated to (alpha, d) with the Jacobian
+of d = c . n(alpha) (a rotation about the feature's centre c moves d by t_c dalpha).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from psmscene.config import Config
+from psmscene.frames import VerticalPlaneFeature
+from psmscene.geometry import along_line, angle_difference, signed_distance
+from psmscene.psm.freespace import FreeSpaceProfile
+from psmscene.psm.generate import end_type
+from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment
+
+
+def aligned_measurement(wall: Wall, f: VerticalPlaneFeature) -> tuple[float, float]:
+    """The feature's (alpha, d) expressed on the same branch as the wall's alpha."""
+    a, d = f.alpha, f.d
+    diff = math.remainder(a - wall.alpha, 2.0 * math.pi)
+    if diff > math.pi / 2:
+        a, d = a - math.pi, -d
+    elif diff < -math.pi / 2:
+        a, d = a + math.pi, -d
+    return wall.alpha + math.remainder(a - wall.alpha, 2.0 * math.pi), d
+
+
+def associate(wall: Wall, features: list[VerticalPlaneFeature], cfg: Config) -> list[int]:
+    """Indices of the features whose lines are similar to the wall's (II-E)."""
+    g = cfg.hypotheses
+    out = []
+    for i, f in enumerate(features):
+        if angle_difference(wall.alpha, f.alpha) > g.associate_angle:
+            continue
+        off = signed_distance(wall.alpha, wall.d, np.stack([f.start, f.end]))
+        if float(np.max(np.abs(off))) > g.associate_offset:
+            continue
+        out.append(i)
+    return out
+
+
+def ekf_update_wall(wall: Wall, f: VerticalPlaneFeature, cfg: Config) -> None:
+    """One EKF update of the wall's (alpha, d) with the feature's line as measurement."""
+    g = cfg.hypotheses
+    za, zd = aligned_measurement(wall, f)
+    centre = 0.5 * (f.start + f.end)
+    # t_c of the centre on the measured line (its direction at angle za)
+    t_c = float(-centre[0] * math.sin(za) + centre[1] * math.cos(za))
+    length = max(f.length, g.min_candidate_length)
+    var_theta = g.measurement_alpha_var / (length * length)
+    jac = np.array([[1.0, 0.0], [t_c, 1.0]])
+    r = jac @ np.diag([var_theta, g.measurement_d_var]) @ jac.T
+    p = wall.cov
+    s = p + r
+    k = p @ np.linalg.inv(s)
+    innov = np.array([za - wall.alpha, zd - wall.d])
+    x = np.array([wall.alpha, wall.d]) + k @ innov
+    wall.cov = (np.eye(2) - k) @ p
+    wall.set_line(float(x[0]), float(x[1]))
+
+
+def _feature_interval(wall: Wall, f: VerticalPlaneFeature) -> tuple[float, float]:
+    t = along_line(wall.alpha, wall.d, np.stack([f.start, f.end]))
+    return float(t.min()), float(t.max())
+
+
+def refine_endpoints(
+    wall: Wall,
+    features: list[VerticalPlaneFeature],
+    members: list[int],
+    profile: FreeSpaceProfile,
+    cfg: Config,
+) -> None:
+    """Occluding endpoints by EKF; indefinite ones extended; new segments past openings."""
+    g = cfg.hypotheses
+    if not members or not wall.segments:
+        return
+    intervals = sorted(_feature_interval(wall, features[i]) for i in members)
+    feature_ends = np.array([t for iv in intervals for t in iv])
+    # occluding endpoints: the nearest projected feature end within the gate
+    for s in wall.segments:
+        for e in (s.start, s.end):
+            if e.type is not EndpointType.OCCLUDING:
+                continue
+            k = int(np.argmin(np.abs(feature_ends - e.t)))
+            z = float(feature_ends[k])
+            if abs(z - e.t) > g.endpoint_gate:
+                continue
+            var = max(e.var, 1e-8)
+            gain = var / (var + g.endpoint_var)
+            e.t += gain * (z - e.t)
+            e.var = (1.0 - gain) * var
+    # features overlapping or touching a segment with an indefinite end extend it
+    lo_seg, hi_seg = wall.segments[0], wall.segments[-1]
+    for t0, t1 in intervals:
+        if lo_seg.start.type is EndpointType.INDEFINITE and t0 < lo_seg.start.t <= t1 + g.extend_gap:
+            lo_seg.start.t = t0
+        if hi_seg.end.type is EndpointType.INDEFINITE and t0 - g.extend_gap <= hi_seg.end.t < t1:
+            hi_seg.end.t = t1
+    # features beyond an occluding outer end: the wall continues after an opening
+    for t0, t1 in intervals:
+        if t1 - t0 < g.min_candidate_length:
+            continue
+        first, last = wall.segments[0], wall.segments[-1]
+        if t0 > last.end.t + g.min_opening and last.end.type is EndpointType.OCCLUDING:
+            far = end_type(wall.alpha, wall.d, t1, +1.0, profile, cfg)
+            wall.segments.append(
+                WallSegment(Endpoint(t0, EndpointType.OCCLUDING, g.endpoint_var), Endpoint(t1, far))
+            )
+        elif t1 < first.start.t - g.min_opening and first.start.type is EndpointType.OCCLUDING:
+            far = end_type(wall.alpha, wall.d, t0, -1.0, profile, cfg)
+            wall.segments.insert(
+                0,
+                WallSegment(Endpoint(t0, far), Endpoint(t1, EndpointType.OCCLUDING, g.endpoint_var)),
+            )
+    # an indefinite outer end now seen with free space past it is occluding
+    for which in (0, 1):
+        seg = wall.segments[0] if which == 0 else wall.segments[-1]
+        e = seg.start if which == 0 else seg.end
+        if e.type is EndpointType.INDEFINITE:
+            t_type = end_type(wall.alpha, wall.d, e.t, -1.0 if which == 0 else 1.0, profile, cfg)
+            if t_type is EndpointType.OCCLUDING:
+                e.type, e.var = EndpointType.OCCLUDING, g.endpoint_var
+    wall.sort_segments()
+    _merge_overlapping(wall)
+
+
+def _merge_overlapping(wall: Wall) -> None:
+    """Merge segments of one wall that overlap after their ends moved."""
+    merged: list[WallSegment] = []
+    for s in wall.segments:
+        if merged and s.start.t <= merged[-1].end.t:
+            if s.end.t > merged[-1].end.t:
+                merged[-1].end = s.end
+        else:
+            merged.append(s)
+    wall.segments = merged
+
+
+def refine_hypothesis(
+    h: PSMHypothesis,
+    features: list[VerticalPlaneFeature],
+    visible_ids: list[int],
+    profile: FreeSpaceProfile,
+    cfg: Config,
+) -> int:
+    """EKF-refine every visible wall of ``h`` in place; returns the number of updates."""
+    g = cfg.hypotheses
+    q = np.diag([g.process_alpha_var, g.process_d_var])
+    updates = 0
+    visible = set(visible_ids)
+    for w in h.walls:
+        w.cov = w.cov + q
+        if w.id not in visible:
+            continue
+        members = associate(w, features, cfg)
+        for i in members:
+            ekf_update_wall(w, features[i], cfg)
+            updates += 1
+        if members:
+            h.update_dihedral_endpoints()
+        refine_endpoints(w, features, members, profile, cfg)
+    h.update_dihedral_endpoints()
+    for w in h.walls:
+        w.segments = [s for s in w.segments if s.end.t - s.start.t > g.min_wall_length]
+    h.walls = [w for w in h.walls if w.segments]
+    return updates

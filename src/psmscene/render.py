@@ -1,0 +1,114 @@
+"""Painting a PSM hypothesis into a frame: the label images of CONTRACT.md section 2 (paper III).
+
+``labels/plane`` is the projection of the model alone: every pixel's ray is cast against
+the ground plane (z = 0) and the wall segments (vertical planes from the floor up), and
+takes the label of the nearest hit: 1 ground, 100 + k wall k, 0 no hit. ``labels/scene``
+is the same with clutter (2) painted where the observation is not explained by the model:
+pixels of features the hypothesis leaves unexplained (and of noise clusters) whose
+observed depth lies in front of the model's surface. Pixels without a depth reading are 0
+in both.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from psmscene.camera import cached_pixel_rays
+from psmscene.config import OutputConfig
+from psmscene.frames import CameraIntrinsics, FrameFeatures, PixelKind
+from psmscene.io.labels import CLUTTER, GROUND, UNLABELLED, WALL_BASE
+from psmscene.psm.model import PSMHypothesis
+
+
+@dataclass(slots=True)
+class ModelProjection:
+    """The model seen from a camera: label and depth of the first surface along each ray."""
+
+    labels: np.ndarray  # (H, W) uint16
+    depth: np.ndarray  # (H, W) float32 camera-frame z of the hit, inf where nothing is hit
+
+
+def project_model(
+    h: PSMHypothesis, world_from_camera: np.ndarray, camera: CameraIntrinsics, stride: int = 1
+) -> ModelProjection:
+    """Ray-cast the ground and the walls of ``h`` for every pixel of the (strided) image."""
+    rx, ry = cached_pixel_rays(camera, stride)
+    r = world_from_camera[:3, :3].astype(np.float32)
+    o = world_from_camera[:3, 3]
+    # direction with camera z = 1: the ray parameter is the camera-frame depth
+    dx = r[0, 0] * rx + r[0, 1] * ry + r[0, 2]
+    dy = r[1, 0] * rx + r[1, 1] * ry + r[1, 2]
+    dz = r[2, 0] * rx + r[2, 1] * ry + r[2, 2]
+    best = np.full(rx.shape, np.inf, dtype=np.float32)
+    labels = np.zeros(rx.shape, dtype=np.uint16)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tg = np.float32(-o[2]) / dz
+    hit = (dz < 0) & (tg > 0)
+    best[hit] = tg[hit]
+    labels[hit] = GROUND
+    for w in h.walls:
+        ca, sa = math.cos(w.alpha), math.sin(w.alpha)
+        denom = ca * dx + sa * dy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tw = np.float32(w.d - (ca * o[0] + sa * o[1])) / denom
+        ok = (tw > 0) & (tw < best)
+        if not ok.any():
+            continue
+        along = np.float32(-sa * o[0] + ca * o[1]) + tw * (-sa * dx + ca * dy)
+        inside = np.zeros_like(ok)
+        for s in w.segments:
+            inside |= (along >= s.start.t) & (along <= s.end.t)
+        ok &= inside
+        best[ok] = tw[ok]
+        labels[ok] = WALL_BASE + w.id
+    return ModelProjection(labels, best)
+
+
+def upsample(grid: np.ndarray, stride: int, shape: tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour upsampling of a working-grid array to the full image."""
+    if stride == 1:
+        return grid
+    full = np.repeat(np.repeat(grid, stride, axis=0), stride, axis=1)
+    return full[: shape[0], : shape[1]]
+
+
+def unexplained_pixels(
+    features: FrameFeatures, v_explained: np.ndarray, c_explained: np.ndarray
+) -> np.ndarray:
+    """(h, w) bool on the working grid: pixels of unexplained features and of noise."""
+    kind = features.pixel_kind
+    idx = features.pixel_feature
+    out = kind == PixelKind.NOISE
+    if v_explained.size:
+        vert = kind == PixelKind.VERTICAL
+        out |= vert & ~v_explained[np.where(vert, idx, 0)]
+    if c_explained.size:
+        pts = kind == PixelKind.POINT_SET
+        out |= pts & ~c_explained[np.where(pts, idx, 0)]
+    return out
+
+
+def label_images(
+    projection: ModelProjection,
+    depth: np.ndarray,
+    features: FrameFeatures,
+    v_explained: np.ndarray,
+    c_explained: np.ndarray,
+    cfg: OutputConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(labels/plane, labels/scene) at full resolution (uint16)."""
+    valid = depth > 0
+    plane = projection.labels.copy()
+    plane[~valid] = UNLABELLED
+    candidates = upsample(
+        unexplained_pixels(features, v_explained, c_explained), features.stride, depth.shape
+    )
+    margin = cfg.clutter_margin + cfg.clutter_margin_per_m2 * depth * depth
+    in_front = depth < projection.depth - margin
+    clutter = candidates & valid & in_front
+    scene = plane.copy()
+    scene[clutter] = CLUTTER
+    return plane, scene
