@@ -112,6 +112,27 @@ class LikelihoodConfig:
     use_clutter: bool = param(
         True, "", "False: coverage = 1 and accuracy over all features (paper III ablation)", "III"
     )
+    point_set_sample: int = param(
+        256, "points", "a point set's points are evenly subsampled to this cap for the 70 % test"
+    )
+    ablation_max_error: float = param(
+        1.0, "m", "without clutter: cap on a feature's error (also the error with no walls)"
+    )
+
+
+@dataclass
+class VisibilityConfig:
+    """Which walls of a PSM a pose sees (|M_i|_t of eq. 8), and physical validity (II-C, II-F)."""
+
+    n_rays: int = param(64, "rays", "map rays cast across the horizontal field of view")
+    max_range: float = param(6.0, "m", "walls farther than this along a ray are not visible")
+    robot_clearance: float = param(
+        0.2, "m", "a hypothesis with a wall segment this close to the robot is invalid"
+    )
+    crossing_tolerance: float = param(
+        0.05, "m", "walls may meet within this distance of a segment end (corners, T-junctions)"
+    )
+    min_segment_length: float = param(0.01, "m", "shorter wall segments are degenerate")
 
 
 @dataclass
@@ -154,6 +175,7 @@ class Config:
     pose: PoseConfig = field(default_factory=PoseConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     likelihood: LikelihoodConfig = field(default_factory=LikelihoodConfig)
+    visibility: VisibilityConfig = field(default_factory=VisibilityConfig)
     hypotheses: HypothesisConfig = field(default_factory=HypothesisConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
 

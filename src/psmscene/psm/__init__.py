@@ -1,0 +1,71 @@
+"""Planar Semantic Model hypotheses and their clutter-aware test (paper II-C, II-G, appendix).
+
+* :mod:`psmscene.psm.model` -- walls, segments, typed endpoints, hypotheses, JSON, validity;
+* :mod:`psmscene.psm.visibility` -- which walls a pose sees (|M_i|_t of eq. 8);
+* :mod:`psmscene.psm.explain` -- the appendix's explanation metrics;
+* :mod:`psmscene.psm.likelihood` -- equations 4-8 and the Bayesian update.
+"""
+
+from psmscene.psm.explain import (
+    Explanation,
+    PreparedFeatures,
+    explain,
+    explain_prepared,
+    pack_walls,
+    points_explained_by_wall,
+    prepare_features,
+)
+from psmscene.psm.likelihood import (
+    BayesResult,
+    LikelihoodTerms,
+    accuracy,
+    bayes_update,
+    coverage,
+    likelihood,
+    prune,
+    rms_error,
+    simplicity,
+)
+from psmscene.psm.model import (
+    Endpoint,
+    EndpointType,
+    PSMHypothesis,
+    Wall,
+    WallSegment,
+    is_physically_valid,
+    validity_problems,
+    walls_from_json,
+    walls_to_json,
+)
+from psmscene.psm.visibility import VisibleWalls, visible_from_pose, visible_walls
+
+__all__ = [
+    "BayesResult",
+    "Endpoint",
+    "EndpointType",
+    "Explanation",
+    "LikelihoodTerms",
+    "PSMHypothesis",
+    "PreparedFeatures",
+    "VisibleWalls",
+    "Wall",
+    "WallSegment",
+    "accuracy",
+    "bayes_update",
+    "coverage",
+    "explain",
+    "explain_prepared",
+    "is_physically_valid",
+    "likelihood",
+    "pack_walls",
+    "points_explained_by_wall",
+    "prepare_features",
+    "prune",
+    "rms_error",
+    "simplicity",
+    "validity_problems",
+    "visible_from_pose",
+    "visible_walls",
+    "walls_from_json",
+    "walls_to_json",
+]

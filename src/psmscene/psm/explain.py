@@ -1,0 +1,388 @@
+"""Which features a PSM hypothesis explains, and with what error (paper appendix).
+
+**Vertical-plane feature v** (appendix, first paragraph):
+
+* candidate walls have a similar angle, ``min(|a_i - a_v|, pi - |a_i - a_v|) < angle_similar``;
+* ``dist(v, W_i)``: a frame whose origin is the length-weighted centre of the two lines and
+  whose x axis is their length-weighted average direction; the displacement is the largest
+  difference along y between the two lines over the extent of v, i.e. at v's two endpoints
+  (the difference of two lines is linear in x; it does not depend on the origin, only on
+  the axis direction). *Our reading of "the line of W_i"*: the wall segment nearest to v --
+  the one overlapping v's projection most, or, with no overlap, the one with the smallest
+  gap -- whose length is W_i's weight;
+* ``W_match = argmin dist``; v is explained iff the entire v lies within a single segment of
+  ``W_match`` and ``eps_v = dist(v, W_match) < epsilon``. "Within" projects v's endpoints on
+  the wall's line and allows ``epsilon`` past each segment end; an *indefinite* end does not
+  bound v (the wall may continue there; its end has not been observed).
+
+**Point-set feature c** (appendix, second paragraph): among the walls whose segment bounds
+(same tolerance and indefinite rule) contain the projection of (x_c, y_c), ``eps_c`` is the
+shortest distance of (x_c, y_c) to the wall's line; c is explained iff ``eps_c <= epsilon``
+and at least ``point_set_fraction`` of its points P^c, projected on the map, are within
+``epsilon`` of that wall's line. P^c is evenly subsampled to ``point_set_sample`` points.
+
+**Without clutter** (``use_clutter = False``, the paper's ablation in section III): every
+feature counts as explained, with the best error ignoring epsilon, the angle gate and the
+segment bounds: v -- the smallest displacement dist(v, W_i) over all walls; c -- the
+distance of (x_c, y_c) to the nearest wall line. Errors are capped at
+``ablation_max_error`` (also the error when the hypothesis has no walls). Coverage is then
+1 and the accuracy is taken over all features, as in the paper.
+
+Errors of unexplained features: the error against the candidate wall (``v_match`` /
+``c_match``) if there is one, else inf.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from psmscene.config import LikelihoodConfig
+from psmscene.frames import PointSetFeature, VerticalPlaneFeature
+from psmscene.psm.model import EndpointType, PSMHypothesis
+
+_PARALLEL_EPS = 1e-9  # |cos| below which a wall is perpendicular to the frame's x axis
+
+
+@dataclass(slots=True)
+class PreparedFeatures:
+    """The features of one frame as arrays, built once and tested against every hypothesis."""
+
+    v_alpha: np.ndarray  # (V,)
+    v_d: np.ndarray  # (V,)
+    v_ends: np.ndarray  # (V, 2, 2) endpoints, projected on v's own line
+    v_length: np.ndarray  # (V,)
+    v_dir: np.ndarray  # (V, 2) unit direction of v's line (geometry.line_direction)
+    c_xy: np.ndarray  # (C, 2)
+    c_points: np.ndarray  # (K, 2) subsampled map points of all point sets, concatenated
+    c_owner: np.ndarray  # (K,) index of the point set of each point
+    c_count: np.ndarray  # (C,) subsampled points per point set
+
+    @property
+    def n_v(self) -> int:
+        return len(self.v_alpha)
+
+    @property
+    def n_c(self) -> int:
+        return len(self.c_xy)
+
+
+def prepare_features(
+    vertical: Sequence[VerticalPlaneFeature],
+    point_sets: Sequence[PointSetFeature],
+    cfg: LikelihoodConfig | None = None,
+) -> PreparedFeatures:
+    """Arrays of a frame's features; each point set keeps at most cfg.point_set_sample points
+    (evenly spaced indices, deterministic)."""
+    cfg = cfg or LikelihoodConfig()
+    nv = len(vertical)
+    v_alpha = np.array([v.alpha for v in vertical], dtype=np.float64)
+    v_d = np.array([v.d for v in vertical], dtype=np.float64)
+    nrm = np.stack([np.cos(v_alpha), np.sin(v_alpha)], axis=1) if nv else np.zeros((0, 2))
+    u = np.stack([-np.sin(v_alpha), np.cos(v_alpha)], axis=1) if nv else np.zeros((0, 2))
+    raw = (
+        np.array([[v.start[:2], v.end[:2]] for v in vertical], dtype=np.float64)
+        if nv
+        else np.zeros((0, 2, 2))
+    )
+    t = np.einsum("vki,vi->vk", raw, u)
+    ends = v_d[:, None, None] * nrm[:, None, :] + t[:, :, None] * u[:, None, :]
+    length = np.abs(t[:, 1] - t[:, 0])
+    nc = len(point_sets)
+    c_xy = np.array([[c.x, c.y] for c in point_sets], dtype=np.float64).reshape(nc, 2)
+    cap = max(1, int(cfg.point_set_sample))
+    pts, owner, count = [], [], []
+    for k, c in enumerate(point_sets):
+        p = np.asarray(c.points)
+        if len(p) > cap:
+            p = p[np.linspace(0, len(p) - 1, cap).astype(np.int64)]
+        pts.append(p[:, :2].astype(np.float64))
+        owner.append(np.full(len(p), k, dtype=np.int64))
+        count.append(len(p))
+    return PreparedFeatures(
+        v_alpha,
+        v_d,
+        ends,
+        length,
+        u,
+        c_xy,
+        np.concatenate(pts) if pts else np.zeros((0, 2)),
+        np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64),
+        np.asarray(count, dtype=np.int64),
+    )
+
+
+@dataclass(slots=True)
+class WallArrays:
+    """A hypothesis' walls and segments as arrays (walls without segments are left out)."""
+
+    ids: np.ndarray  # (W,) wall ids
+    alpha: np.ndarray  # (W,)
+    d: np.ndarray  # (W,)
+    n: np.ndarray  # (W, 2) unit normals
+    u: np.ndarray  # (W, 2) unit directions
+    seg_wall: np.ndarray  # (S,) index into the walls above
+    t0: np.ndarray  # (S,)
+    t1: np.ndarray  # (S,)
+    open0: np.ndarray  # (S,) bool: the start is indefinite (does not bound)
+    open1: np.ndarray  # (S,) bool: the end is indefinite
+    first: np.ndarray  # (W,) index of each wall's first segment (for reduceat)
+
+    @property
+    def n_walls(self) -> int:
+        return len(self.ids)
+
+
+def pack_walls(h: PSMHypothesis) -> WallArrays:
+    """The arrays of ``h`` used by every metric below."""
+    ids, alpha, d, seg_wall, t0, t1, open0, open1, first = [], [], [], [], [], [], [], [], []
+    indefinite = EndpointType.INDEFINITE
+    for w in h.walls:
+        if not w.segments:
+            continue
+        i = len(ids)
+        first.append(len(t0))
+        ids.append(w.id)
+        alpha.append(w.alpha)
+        d.append(w.d)
+        for s in w.segments:
+            seg_wall.append(i)
+            t0.append(s.start.t)
+            t1.append(s.end.t)
+            open0.append(s.start.type is indefinite)
+            open1.append(s.end.type is indefinite)
+    a = np.asarray(alpha, dtype=np.float64)
+    ca, sa = np.cos(a), np.sin(a)
+    return WallArrays(
+        np.asarray(ids, dtype=np.int64),
+        a,
+        np.asarray(d, dtype=np.float64),
+        np.stack([ca, sa], axis=1).reshape(-1, 2),
+        np.stack([-sa, ca], axis=1).reshape(-1, 2),
+        np.asarray(seg_wall, dtype=np.int64),
+        np.asarray(t0, dtype=np.float64),
+        np.asarray(t1, dtype=np.float64),
+        np.asarray(open0, dtype=bool),
+        np.asarray(open1, dtype=bool),
+        np.asarray(first, dtype=np.int64),
+    )
+
+
+@dataclass(slots=True)
+class Explanation:
+    """Per-feature result of the appendix's metrics for one hypothesis and frame.
+
+    ``*_wall`` is the id of the wall that explains the feature (-1 if unexplained);
+    ``*_match`` the candidate wall it was tested against (W_match for v, the nearest
+    bounding wall for c; -1 if none); ``*_error`` the error against the candidate (inf if
+    none). ``c_fraction`` is the share of a point set's points within epsilon of the
+    candidate's line.
+    """
+
+    v_explained: np.ndarray  # (V,) bool
+    v_error: np.ndarray  # (V,) metres
+    v_wall: np.ndarray  # (V,) int64
+    v_match: np.ndarray  # (V,) int64
+    c_explained: np.ndarray  # (C,) bool
+    c_error: np.ndarray  # (C,) metres
+    c_wall: np.ndarray  # (C,) int64
+    c_match: np.ndarray  # (C,) int64
+    c_fraction: np.ndarray  # (C,)
+    use_clutter: bool = True
+
+    @property
+    def n_v(self) -> int:
+        return len(self.v_explained)
+
+    @property
+    def n_c(self) -> int:
+        return len(self.c_explained)
+
+    @property
+    def n_v_explained(self) -> int:
+        return int(np.count_nonzero(self.v_explained))
+
+    @property
+    def n_c_explained(self) -> int:
+        return int(np.count_nonzero(self.c_explained))
+
+
+def _vertical_distances(
+    pf: PreparedFeatures, wa: WallArrays
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """dist(v, W_i) (V, W), angle difference (V, W), and v's projected interval on the
+    line of each segment's wall, lo and hi (V, S)."""
+    # v's endpoints projected on each wall's line: (V, W, 2)
+    tv = np.einsum("vki,wi->vwk", pf.v_ends, wa.u)
+    lo, hi = tv.min(axis=2), tv.max(axis=2)
+    sw = wa.seg_wall
+    lo_s, hi_s = lo[:, sw], hi[:, sw]  # (V, S)
+    # nearest segment of each wall: largest overlap (negative: minus the gap)
+    score = np.minimum(hi_s, wa.t1) - np.maximum(lo_s, wa.t0)
+    best_score = np.maximum.reduceat(score, wa.first, axis=1)  # (V, W)
+    chosen = score >= best_score[:, sw]
+    # frame direction: length-weighted average of the two directions (v aligned with W)
+    cos_vw = pf.v_dir @ wa.u.T  # (V, W)
+    sign = np.where(cos_vw < 0.0, -1.0, 1.0)
+    seg_len = wa.t1 - wa.t0  # (S,)
+    ex = (pf.v_length[:, None, None] * sign[:, sw, None] * pf.v_dir[:, None, :]) + seg_len[
+        None, :, None
+    ] * wa.u[sw][None, :, :]  # (V, S, 2)
+    ex /= np.maximum(np.linalg.norm(ex, axis=2, keepdims=True), 1e-300)
+    ey = np.stack([-ex[..., 1], ex[..., 0]], axis=2)
+    # wall line through o_w = d n with direction u; v's endpoints relative to o_w
+    o_w = wa.d[:, None] * wa.n  # (W, 2)
+    rel = pf.v_ends[:, None, :, :] - o_w[sw][None, :, None, :]  # (V, S, 2, 2)
+    xk = np.einsum("vski,vsi->vsk", rel, ex)
+    yk = np.einsum("vski,vsi->vsk", rel, ey)
+    ux = np.einsum("si,vsi->vs", wa.u[sw], ex)
+    uy = np.einsum("si,vsi->vs", wa.u[sw], ey)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = uy / ux
+        disp = np.abs(yk - xk * slope[..., None]).max(axis=2)  # (V, S)
+    disp = np.where(np.abs(ux) > _PARALLEL_EPS, disp, np.inf)
+    disp = np.where(np.isnan(disp), np.inf, disp)
+    dist = np.minimum.reduceat(np.where(chosen, disp, np.inf), wa.first, axis=1)  # (V, W)
+    # angle difference of the lines
+    diff = np.abs(wa.alpha[None, :] - pf.v_alpha[:, None])
+    dang = np.minimum(diff, np.pi - diff)
+    return dist, dang, lo_s, hi_s
+
+
+def _bounds_ok(lo: np.ndarray, hi: np.ndarray, wa: WallArrays, tol: float) -> np.ndarray:
+    """(F, S) bool: [lo, hi] lies within the segment, epsilon past its ends allowed,
+    indefinite ends unbounded."""
+    return (wa.open0 | (lo >= wa.t0 - tol)) & (wa.open1 | (hi <= wa.t1 + tol))
+
+
+def explain_prepared(
+    h: PSMHypothesis | WallArrays, pf: PreparedFeatures, cfg: LikelihoodConfig | None = None
+) -> Explanation:
+    """The appendix's explanation of ``pf`` by ``h`` (see the module docstring)."""
+    cfg = cfg or LikelihoodConfig()
+    wa = h if isinstance(h, WallArrays) else pack_walls(h)
+    nv, nc, nw = pf.n_v, pf.n_c, wa.n_walls
+    eps = cfg.epsilon
+    cap = cfg.ablation_max_error
+    # -------------------------------------------------------------- vertical planes
+    v_explained = np.zeros(nv, dtype=bool)
+    v_error = np.full(nv, np.inf)
+    v_match = np.full(nv, -1, dtype=np.int64)
+    if nv and nw:
+        dist, dang, lo_s, hi_s = _vertical_distances(pf, wa)
+        if cfg.use_clutter:
+            gated = np.where(dang < cfg.angle_similar, dist, np.inf)
+            m = np.argmin(gated, axis=1)
+            rows = np.arange(nv)
+            best = gated[rows, m]
+            has = np.isfinite(best)
+            inside = np.maximum.reduceat(
+                _bounds_ok(lo_s, hi_s, wa, eps).astype(np.int8), wa.first, axis=1
+            ).astype(bool)  # (V, W)
+            v_explained = has & inside[rows, m] & (best < eps)
+            v_error = best
+            v_match = np.where(has, wa.ids[m], -1)
+        else:
+            m = np.argmin(dist, axis=1)
+            best = dist[np.arange(nv), m]
+            v_error = np.minimum(best, cap)
+            v_match = wa.ids[m]
+            v_explained[:] = True
+    elif nv and not cfg.use_clutter:
+        v_error[:] = cap
+        v_explained[:] = True
+    v_wall = np.where(v_explained, v_match, -1)
+    # -------------------------------------------------------------- point sets
+    c_explained = np.zeros(nc, dtype=bool)
+    c_error = np.full(nc, np.inf)
+    c_match = np.full(nc, -1, dtype=np.int64)
+    c_fraction = np.zeros(nc)
+    if nc and nw:
+        line_dist = np.abs(pf.c_xy @ wa.n.T - wa.d[None, :])  # (C, W)
+        if cfg.use_clutter:
+            tc = (pf.c_xy @ wa.u.T)[:, wa.seg_wall]  # (C, S)
+            inside = np.maximum.reduceat(
+                _bounds_ok(tc, tc, wa, eps).astype(np.int8), wa.first, axis=1
+            ).astype(bool)
+            eligible = np.where(inside, line_dist, np.inf)
+            m = np.argmin(eligible, axis=1)
+            best = eligible[np.arange(nc), m]
+            has = np.isfinite(best)
+            c_error = best
+            c_match = np.where(has, wa.ids[m], -1)
+            if len(pf.c_points):
+                wi = m[pf.c_owner]
+                pd = np.abs(
+                    pf.c_points[:, 0] * wa.n[wi, 0] + pf.c_points[:, 1] * wa.n[wi, 1] - wa.d[wi]
+                )
+                near = np.bincount(pf.c_owner, weights=pd <= eps, minlength=nc)
+                c_fraction = np.where(has & (pf.c_count > 0), near / np.maximum(pf.c_count, 1), 0.0)
+            c_explained = has & (best <= eps) & (c_fraction >= cfg.point_set_fraction)
+        else:
+            m = np.argmin(line_dist, axis=1)
+            c_error = np.minimum(line_dist[np.arange(nc), m], cap)
+            c_match = wa.ids[m]
+            c_explained[:] = True
+            c_fraction[:] = np.nan
+    elif nc and not cfg.use_clutter:
+        c_error[:] = cap
+        c_explained[:] = True
+        c_fraction[:] = np.nan
+    c_wall = np.where(c_explained, c_match, -1)
+    return Explanation(
+        v_explained,
+        v_error,
+        v_wall,
+        v_match,
+        c_explained,
+        c_error,
+        c_wall,
+        c_match,
+        c_fraction,
+        cfg.use_clutter,
+    )
+
+
+def explain(
+    h: PSMHypothesis,
+    vertical: Sequence[VerticalPlaneFeature],
+    point_sets: Sequence[PointSetFeature],
+    cfg: LikelihoodConfig | None = None,
+) -> Explanation:
+    """Explain one frame's features by ``h`` (appendix). For many hypotheses, call
+    :func:`prepare_features` once and :func:`explain_prepared` per hypothesis."""
+    cfg = cfg or LikelihoodConfig()
+    return explain_prepared(h, prepare_features(vertical, point_sets, cfg), cfg)
+
+
+def points_explained_by_wall(
+    h: PSMHypothesis | WallArrays, points_xy: np.ndarray, cfg: LikelihoodConfig | None = None
+) -> np.ndarray:
+    """(N,) int64: id of the wall that explains each map point, -1 for none.
+
+    A point is explained by a wall if it is within epsilon of the wall's line and its
+    projection lies within a segment's bounds (epsilon past the ends, indefinite ends
+    unbounded: the same rules as the features); the nearest such wall wins. Accepts (N, 2)
+    or (N, 3) points (z is ignored).
+    """
+    cfg = cfg or LikelihoodConfig()
+    wa = h if isinstance(h, WallArrays) else pack_walls(h)
+    pts = np.asarray(points_xy)[..., :2].reshape(-1, 2).astype(np.float64, copy=False)
+    out = np.full(len(pts), -1, dtype=np.int64)
+    if wa.n_walls == 0 or len(pts) == 0:
+        return out
+    eps = cfg.epsilon
+    sw = wa.seg_wall
+    chunk = 65536
+    for s0 in range(0, len(pts), chunk):
+        p = pts[s0 : s0 + chunk]
+        dist = np.abs(p @ wa.n.T - wa.d[None, :])[:, sw]  # (N, S)
+        t = (p @ wa.u.T)[:, sw]
+        ok = _bounds_ok(t, t, wa, eps) & (dist <= eps)
+        dist = np.where(ok, dist, np.inf)
+        k = np.argmin(dist, axis=1)
+        hit = np.isfinite(dist[np.arange(len(p)), k])
+        out[s0 : s0 + chunk] = np.where(hit, wa.ids[sw[k]], -1)
+    return out

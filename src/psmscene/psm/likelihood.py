@@ -1,0 +1,178 @@
+"""The clutter-aware likelihood p(F_t | M_i) = p_c p_a p_s, equations 4-8 (paper II-G).
+
+Each term is its own function so users can inspect and tune it (navigation vs.
+architectural modelling):
+
+* coverage, eq. 5: ``w_v |V_i|/|V| + w_c |C_i|/|C|``. **Missing feature kinds**: when a
+  frame has no point-set features the point-set term is dropped and the weights are
+  renormalised, so coverage = |V_i|/|V| (the paper's Fig. 4 table: M1 explains 2 of 4
+  vertical features and has coverage 0.50); likewise with no vertical features,
+  coverage = |C_i|/|C|.
+* error, eq. 6: the w-weighted RMS of the errors of the *explained* features (nan if none).
+* accuracy, eq. 7: 0 if nothing is explained, else ``exp(-error^2 / (2 sigma^2))``.
+* simplicity, eq. 8: ``1 / (1 + exp(gamma (|M_i|_t - n_max)))`` with |M_i|_t the number of
+  the hypothesis' walls visible in frame t (psm.visibility).
+
+**No features at all**: the frame carries no evidence; every term and the likelihood are 1
+for every hypothesis and ``LikelihoodTerms.has_evidence`` is False (the filter skips the
+update). With ``use_clutter = False`` every feature is explained (psm.explain), so coverage
+is 1 and the accuracy covers all features: the paper's ablation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from psmscene.config import LikelihoodConfig
+from psmscene.frames import PointSetFeature, VerticalPlaneFeature
+from psmscene.psm.explain import (
+    Explanation,
+    PreparedFeatures,
+    WallArrays,
+    explain_prepared,
+    prepare_features,
+)
+from psmscene.psm.model import PSMHypothesis
+
+
+class _HasFeatures(Protocol):
+    vertical: list[VerticalPlaneFeature]
+    point_sets: list[PointSetFeature]
+
+
+def coverage(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
+    """p_c, eq. 5, with a missing feature kind dropped and the weights renormalised.
+
+    The paper has w_v + w_c = 1; other weights are used as given (no normalisation)."""
+    cfg = cfg or LikelihoodConfig()
+    if not expl.use_clutter:
+        return 1.0  # the ablation: every feature is explained (exactly 1, no rounding)
+    nv, nc = expl.n_v, expl.n_c
+    if nv and nc:
+        return cfg.w_v * expl.n_v_explained / nv + cfg.w_c * expl.n_c_explained / nc
+    if nv:
+        return expl.n_v_explained / nv
+    if nc:
+        return expl.n_c_explained / nc
+    return 1.0
+
+
+def rms_error(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
+    """error(F_t, M_i), eq. 6: weighted RMS error of the explained features (nan if none)."""
+    cfg = cfg or LikelihoodConfig()
+    ev = expl.v_error[expl.v_explained]
+    ec = expl.c_error[expl.c_explained]
+    den = cfg.w_v * len(ev) + cfg.w_c * len(ec)
+    if den <= 0.0:
+        return math.nan
+    num = cfg.w_v * float(np.sum(ev * ev)) + cfg.w_c * float(np.sum(ec * ec))
+    return math.sqrt(num / den)
+
+
+def accuracy(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
+    """p_a, eq. 7: 0 if nothing is explained, else exp(-error^2 / (2 sigma^2))."""
+    cfg = cfg or LikelihoodConfig()
+    if expl.n_v_explained + expl.n_c_explained == 0:
+        return 0.0
+    err = rms_error(expl, cfg)
+    return math.exp(-(err * err) / (2.0 * cfg.sigma2))
+
+
+def simplicity(visible_count: int, cfg: LikelihoodConfig | None = None) -> float:
+    """p_s, eq. 8: 1 / (1 + exp(gamma (|M_i|_t - n_max))), evaluated without overflow."""
+    cfg = cfg or LikelihoodConfig()
+    z = cfg.gamma * (visible_count - cfg.n_max)
+    if z >= 0.0:
+        e = math.exp(-z)
+        return e / (1.0 + e)
+    return 1.0 / (1.0 + math.exp(z))
+
+
+@dataclass(slots=True)
+class LikelihoodTerms:
+    """p(F_t | M_i) = coverage * accuracy * simplicity (eq. 4), term by term."""
+
+    coverage: float
+    accuracy: float
+    simplicity: float
+    error: float  # eq. 6, metres (nan if nothing explained)
+    value: float  # the likelihood
+    explanation: Explanation
+    has_evidence: bool = True  # False: no features at all, value = 1 for every hypothesis
+
+
+def as_prepared(
+    features: PreparedFeatures | _HasFeatures, cfg: LikelihoodConfig | None = None
+) -> PreparedFeatures:
+    """``features`` as PreparedFeatures (from frames.FrameFeatures or anything with
+    ``vertical`` and ``point_sets``)."""
+    if isinstance(features, PreparedFeatures):
+        return features
+    return prepare_features(features.vertical, features.point_sets, cfg)
+
+
+def likelihood(
+    h: PSMHypothesis | WallArrays,
+    features: PreparedFeatures | _HasFeatures,
+    visible_count: int,
+    cfg: LikelihoodConfig | None = None,
+) -> LikelihoodTerms:
+    """The likelihood of ``h`` for one frame (eq. 4-8). Prepare the features once per frame
+    (:func:`psmscene.psm.explain.prepare_features`) when testing many hypotheses."""
+    cfg = cfg or LikelihoodConfig()
+    pf = as_prepared(features, cfg)
+    expl = explain_prepared(h, pf, cfg)
+    if pf.n_v == 0 and pf.n_c == 0:
+        return LikelihoodTerms(1.0, 1.0, 1.0, math.nan, 1.0, expl, has_evidence=False)
+    pc = coverage(expl, cfg)
+    err = rms_error(expl, cfg)
+    pa = accuracy(expl, cfg)
+    ps = simplicity(visible_count, cfg)
+    return LikelihoodTerms(pc, pa, ps, err, pc * pa * ps, expl)
+
+
+class BayesResult(NamedTuple):
+    """The outcome of :func:`bayes_update`."""
+
+    log_posterior: np.ndarray  # normalised: logsumexp = 0 over the finite entries
+    all_zero: bool  # every likelihood was 0 (or every prior dead): the prior was kept
+
+
+def _normalise(lp: np.ndarray) -> np.ndarray:
+    finite = np.isfinite(lp)
+    if not finite.any():
+        return lp
+    m = lp[finite].max()
+    return lp - (m + math.log(float(np.exp(lp[finite] - m).sum())))
+
+
+def bayes_update(log_posteriors: np.ndarray, likelihoods: np.ndarray) -> BayesResult:
+    """Recursive Bayesian update in log space (II-G): log p(M_i | F_1:t) =
+    log p(M_i | F_1:t-1) + log p(F_t | M_i), normalised. A likelihood of 0 gives -inf (the
+    hypothesis is dead). If the update would kill every hypothesis, the normalised prior is
+    returned with ``all_zero`` True."""
+    prior = np.asarray(log_posteriors, dtype=np.float64)
+    lik = np.asarray(likelihoods, dtype=np.float64)
+    if prior.shape != lik.shape:
+        raise ValueError(f"shapes differ: {prior.shape} vs {lik.shape}")
+    if np.any(lik < 0.0) or np.any(np.isnan(lik)):
+        raise ValueError("likelihoods must be >= 0 and not nan")
+    with np.errstate(divide="ignore"):
+        post = prior + np.log(lik)
+    if not np.isfinite(post).any():
+        return BayesResult(_normalise(prior.copy()), True)
+    return BayesResult(_normalise(post), False)
+
+
+def prune(log_post: np.ndarray, ratio: float) -> np.ndarray:
+    """(N,) bool mask of hypotheses to keep: posterior >= ratio * the MAP posterior, and
+    not dead (-inf)."""
+    lp = np.asarray(log_post, dtype=np.float64)
+    keep = np.isfinite(lp)
+    if not keep.any():
+        return keep
+    return keep & (lp >= lp[keep].max() + math.log(ratio))
