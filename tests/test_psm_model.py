@@ -37,6 +37,9 @@ def corner() -> PSMHypothesis:
 def test_endpoint_types_are_the_contract_strings() -> None:
     assert [t.value for t in EndpointType] == ["dihedral", "occluding", "indefinite"]
     assert EndpointType("occluding") is O
+    assert Endpoint(1.0, "indefinite").type is I  # type: ignore[arg-type]
+    with pytest.raises(ValueError):
+        Endpoint(1.0, "door")  # type: ignore[arg-type]
 
 
 def test_wall_through_and_helpers() -> None:

@@ -213,39 +213,37 @@ def _vertical_distances(
     pf: PreparedFeatures, wa: WallArrays
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """dist(v, W_i) (V, W), angle difference (V, W), and v's projected interval on the
-    line of each segment's wall, lo and hi (V, S)."""
-    # v's endpoints projected on each wall's line: (V, W, 2)
-    tv = np.einsum("vki,wi->vwk", pf.v_ends, wa.u)
-    lo, hi = tv.min(axis=2), tv.max(axis=2)
+    line of each segment's wall, lo and hi (V, S).
+
+    Moving along the frame's y axis keeps x fixed, so the y difference of the two lines at
+    v's endpoint p_k is |n_i . p_k - d_i| / |u_i . e_x|, e_x the frame's unit x axis. With
+    c = |u_v . u_i| and lengths L_v, L_s: e_x = (L_v u_v' + L_s u_i) / |...| (u_v' = u_v
+    turned to agree with u_i), so u_i . e_x = (L_v c + L_s) / sqrt(L_v^2 + L_s^2 + 2 L_v L_s c).
+    """
+    ex, ey = pf.v_ends[..., 0], pf.v_ends[..., 1]  # (V, 2)
+    ca, sa = wa.n[:, 0], wa.n[:, 1]  # (W,)
+    # v's endpoints projected on each wall's line (t) and their signed distances
+    t0v = -ex[:, 0:1] * sa + ey[:, 0:1] * ca  # (V, W)
+    t1v = -ex[:, 1:2] * sa + ey[:, 1:2] * ca
+    sd = np.maximum(
+        np.abs(ex[:, 0:1] * ca + ey[:, 0:1] * sa - wa.d),
+        np.abs(ex[:, 1:2] * ca + ey[:, 1:2] * sa - wa.d),
+    )  # (V, W): max over the two endpoints
     sw = wa.seg_wall
-    lo_s, hi_s = lo[:, sw], hi[:, sw]  # (V, S)
+    lo_s = np.minimum(t0v, t1v)[:, sw]  # (V, S)
+    hi_s = np.maximum(t0v, t1v)[:, sw]
     # nearest segment of each wall: largest overlap (negative: minus the gap)
     score = np.minimum(hi_s, wa.t1) - np.maximum(lo_s, wa.t0)
     best_score = np.maximum.reduceat(score, wa.first, axis=1)  # (V, W)
     chosen = score >= best_score[:, sw]
-    # frame direction: length-weighted average of the two directions (v aligned with W)
-    cos_vw = pf.v_dir @ wa.u.T  # (V, W)
-    sign = np.where(cos_vw < 0.0, -1.0, 1.0)
-    seg_len = wa.t1 - wa.t0  # (S,)
-    ex = (pf.v_length[:, None, None] * sign[:, sw, None] * pf.v_dir[:, None, :]) + seg_len[
-        None, :, None
-    ] * wa.u[sw][None, :, :]  # (V, S, 2)
-    ex /= np.maximum(np.linalg.norm(ex, axis=2, keepdims=True), 1e-300)
-    ey = np.stack([-ex[..., 1], ex[..., 0]], axis=2)
-    # wall line through o_w = d n with direction u; v's endpoints relative to o_w
-    o_w = wa.d[:, None] * wa.n  # (W, 2)
-    rel = pf.v_ends[:, None, :, :] - o_w[sw][None, :, None, :]  # (V, S, 2, 2)
-    xk = np.einsum("vski,vsi->vsk", rel, ex)
-    yk = np.einsum("vski,vsi->vsk", rel, ey)
-    ux = np.einsum("si,vsi->vs", wa.u[sw], ex)
-    uy = np.einsum("si,vsi->vs", wa.u[sw], ey)
+    c = np.abs(pf.v_dir @ wa.u.T)[:, sw]  # (V, S)
+    lv = pf.v_length[:, None]
+    ls = (wa.t1 - wa.t0)[None, :]
+    cos_x = (lv * c + ls) / np.sqrt(lv * lv + ls * ls + 2.0 * lv * ls * c)
     with np.errstate(divide="ignore", invalid="ignore"):
-        slope = uy / ux
-        disp = np.abs(yk - xk * slope[..., None]).max(axis=2)  # (V, S)
-    disp = np.where(np.abs(ux) > _PARALLEL_EPS, disp, np.inf)
-    disp = np.where(np.isnan(disp), np.inf, disp)
+        disp = sd[:, sw] / cos_x
+    disp = np.where(cos_x > _PARALLEL_EPS, disp, np.inf)
     dist = np.minimum.reduceat(np.where(chosen, disp, np.inf), wa.first, axis=1)  # (V, W)
-    # angle difference of the lines
     diff = np.abs(wa.alpha[None, :] - pf.v_alpha[:, None])
     dang = np.minimum(diff, np.pi - diff)
     return dist, dang, lo_s, hi_s

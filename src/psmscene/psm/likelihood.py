@@ -130,7 +130,7 @@ def likelihood(
         return LikelihoodTerms(1.0, 1.0, 1.0, math.nan, 1.0, expl, has_evidence=False)
     pc = coverage(expl, cfg)
     err = rms_error(expl, cfg)
-    pa = accuracy(expl, cfg)
+    pa = 0.0 if math.isnan(err) else math.exp(-(err * err) / (2.0 * cfg.sigma2))  # = accuracy()
     ps = simplicity(visible_count, cfg)
     return LikelihoodTerms(pc, pa, ps, err, pc * pa * ps, expl)
 

@@ -61,6 +61,10 @@ class Endpoint:
     var: float = 0.0  # variance of t, m^2 (EKF of occluding endpoints, II-E)
     partner: int | None = None  # dihedral: id of the other wall of the corner
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.type, EndpointType):
+            self.type = EndpointType(self.type)  # accept the contract's strings
+
     def copy(self) -> Endpoint:
         return Endpoint(self.t, self.type, self.var, self.partner)
 
