@@ -67,7 +67,7 @@ class ClutterMap:
         counts = np.concatenate([self._counts, np.ones(len(pts), dtype=np.int64)])
         uniq, inv = np.unique(keys, return_inverse=True)
         new_sums = np.zeros((len(uniq), 3))
-        np.add.at(new_sums, inv, sums * counts[:, None] if False else sums)
+        np.add.at(new_sums, inv, sums)
         self._keys = uniq
         self._sums = new_sums
         self._counts = np.bincount(inv, weights=counts, minlength=len(uniq)).astype(np.int64)

@@ -159,11 +159,15 @@ class HypothesisConfig:
     candidate_offset: float = param(0.10, "m", "features this close to a line lie on it")
     max_candidates: int = param(8, "", "wall candidates per frame (longest support first)")
     max_simple: int = param(80, "", "cap on the simple hypotheses of one frame")
-    min_corner_angle: float = param(0.5, "rad", "walls meeting at a dihedral corner differ this much")
+    min_corner_angle: float = param(
+        0.5, "rad", "walls meeting at a dihedral corner differ this much"
+    )
     corner_gate: float = param(1.5, "m", "a corner may lie this far beyond a wall's seen extent")
     corner_gate_inside: float = param(0.3, "m", "or this far inside it")
     corner_inside_share: float = param(0.25, "", "but not deeper than this share of its length")
-    min_corridor_width: float = param(0.8, "m", "two parallel walls of a corridor are this far apart")
+    min_corridor_width: float = param(
+        0.8, "m", "two parallel walls of a corridor are this far apart"
+    )
     min_wall_length: float = param(0.1, "m", "shorter wall segments are dropped")
     max_violated_share: float = param(
         0.6, "", "a segment the camera sees through over more of its rays than this is removed"
@@ -171,7 +175,9 @@ class HypothesisConfig:
     end_probe_step: float = param(0.15, "m", "spacing of the probes that type a wall end")
     end_probes: int = param(3, "", "probes beyond a wall end; most must see past it: occluding")
     extend_gap: float = param(0.3, "m", "a feature this close beyond an indefinite end extends it")
-    min_opening: float = param(0.3, "m", "a collinear feature this far past an occluding end: new segment")
+    min_opening: float = param(
+        0.3, "m", "a collinear feature this far past an occluding end: new segment"
+    )
     max_parents: int = param(10, "", "most probable hypotheses that get children")
     need_feature_length: float = param(
         1.0, "m", "an unexplained feature this long triggers generation at once"
@@ -204,7 +210,9 @@ class OutputConfig:
     clutter_voxel: float = param(0.02, "m", "voxel size of the accumulated clutter cloud")
     clutter_cluster_distance: float = param(0.1, "m", "clutter regions: clustering distance")
     clutter_min_points: int = param(50, "", "smaller clutter regions are dropped")
-    clutter_margin: float = param(0.10, "m", "a pixel this far in front of the model may be clutter")
+    clutter_margin: float = param(
+        0.10, "m", "a pixel this far in front of the model may be clutter"
+    )
     clutter_margin_per_m2: float = param(0.01, "m/m^2", "extra clutter margin per squared metre")
 
 

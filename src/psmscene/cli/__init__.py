@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "info": "psmscene.cli.info",
     "synth": "psmscene.cli.synth",
     "score": "psmscene.cli.score",
+    "run": "psmscene.cli.run",
     "demo": "psmscene.cli.demo",
 }
 

@@ -179,7 +179,9 @@ class HypothesisFilter:
         else:
             self.map = _empty_hypothesis(self.ids, frame_index)
         vis = self._visible(self.map, cam, heading, fov)
-        map_terms = likelihood(self.map, prepared, vis.count, cfg.likelihood) if has_evidence else None
+        map_terms = (
+            likelihood(self.map, prepared, vis.count, cfg.likelihood) if has_evidence else None
+        )
         posterior = math.exp(self.map.log_posterior) if self.hypotheses else 0.0
         return FilterStep(
             self.map, map_terms, posterior, len(self.hypotheses), generated, repaired, vis.wall_ids

@@ -73,10 +73,10 @@ def build_profile(
     """
     origin = np.asarray(origin_xy, dtype=np.float64)[:2]
     half = fov / 2.0 + cfg.fov_margin
-    n_bins = max(1, int(math.ceil(2.0 * half / cfg.azimuth_step)))
+    n_bins = max(1, math.ceil(2.0 * half / cfg.azimuth_step))
     az_step = 2.0 * half / n_bins
     az_start = heading - half
-    n_range = int(math.ceil(cfg.max_range / cfg.range_step)) + 1
+    n_range = math.ceil(cfg.max_range / cfg.range_step) + 1
     pts = np.asarray(points_world)
     dx = pts[:, 0].astype(np.float64) - origin[0]
     dy = pts[:, 1].astype(np.float64) - origin[1]
@@ -87,9 +87,7 @@ def build_profile(
     a_idx = a_idx[keep]
     rng = rng[keep]
     r_idx = np.minimum((rng / cfg.range_step).astype(np.int64), n_range - 1)
-    hist = np.bincount(a_idx * n_range + r_idx, minlength=n_bins * n_range).reshape(
-        n_bins, n_range
-    )
+    hist = np.bincount(a_idx * n_range + r_idx, minlength=n_bins * n_range).reshape(n_bins, n_range)
     beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
     beyond[:, :n_range] = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1]
     total = beyond[:, 0].copy()
@@ -98,7 +96,9 @@ def build_profile(
     if a_idx.size:
         np.minimum.at(nearest, a_idx, rng)
         np.maximum.at(farthest, a_idx, rng)
-    return FreeSpaceProfile(origin, az_start, az_step, cfg.range_step, beyond, total, nearest, farthest)
+    return FreeSpaceProfile(
+        origin, az_start, az_step, cfg.range_step, beyond, total, nearest, farthest
+    )
 
 
 @dataclass(slots=True)

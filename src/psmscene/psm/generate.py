@@ -35,7 +35,14 @@ from psmscene.geometry import (
     signed_distance,
 )
 from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment, violated_intervals
-from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment, validity_problems
+from psmscene.psm.model import (
+    Endpoint,
+    EndpointType,
+    PSMHypothesis,
+    Wall,
+    WallSegment,
+    validity_problems,
+)
 
 
 @dataclass
@@ -76,7 +83,7 @@ def _fit_line(points: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
     c = w @ points
     q = points - c
     cov = (q * w[:, None]).T @ q
-    evals, evecs = np.linalg.eigh(cov)
+    _, evecs = np.linalg.eigh(cov)
     n = evecs[:, 0]  # normal: smallest eigenvalue
     alpha = math.atan2(n[1], n[0])
     return normalize_line(alpha, float(n @ c))
@@ -203,7 +210,9 @@ def join_at_corner(a: Wall, b: Wall, cfg: Config) -> bool:
     ta, tb, ea, eb = corner
     _set_end(a, ea, ta, EndpointType.DIHEDRAL, b.id)
     _set_end(b, eb, tb, EndpointType.DIHEDRAL, a.id)
-    return all(s.end.t - s.start.t > cfg.hypotheses.min_wall_length for s in a.segments + b.segments)
+    return all(
+        s.end.t - s.start.t > cfg.hypotheses.min_wall_length for s in a.segments + b.segments
+    )
 
 
 def _has_dihedral(w: Wall, which: int) -> bool:
@@ -313,8 +322,15 @@ def combine(
     child.id = ids.hypothesis()
     child.parent = parent.id
     child.born = frame_index
+    added = {w.id for w in new_walls}
     for w in new_walls:
-        child.walls.append(w.copy())
+        nw = w.copy()
+        # corners with walls the child did not take are re-made against the child's walls
+        for seg in nw.segments:
+            for e in (seg.start, seg.end):
+                if e.type is EndpointType.DIHEDRAL and e.partner not in added:
+                    e.type, e.partner = EndpointType.INDEFINITE, None
+        child.walls.append(nw)
     connect_corners(child, cfg)
     child.update_dihedral_endpoints()
     if not is_consistent(child, profile, cfg):
@@ -356,7 +372,9 @@ def repair_violations(
                         continue
                     if ta - p.start.t >= g.min_wall_length:
                         next_pieces.append(
-                            WallSegment(p.start, Endpoint(ta, EndpointType.OCCLUDING, g.endpoint_var))
+                            WallSegment(
+                                p.start, Endpoint(ta, EndpointType.OCCLUDING, g.endpoint_var)
+                            )
                         )
                     if p.end.t - tb >= g.min_wall_length:
                         next_pieces.append(

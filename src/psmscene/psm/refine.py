@@ -107,7 +107,10 @@ def refine_endpoints(
     # features overlapping or touching a segment with an indefinite end extend it
     lo_seg, hi_seg = wall.segments[0], wall.segments[-1]
     for t0, t1 in intervals:
-        if lo_seg.start.type is EndpointType.INDEFINITE and t0 < lo_seg.start.t <= t1 + g.extend_gap:
+        if (
+            lo_seg.start.type is EndpointType.INDEFINITE
+            and t0 < lo_seg.start.t <= t1 + g.extend_gap
+        ):
             lo_seg.start.t = t0
         if hi_seg.end.type is EndpointType.INDEFINITE and t0 - g.extend_gap <= hi_seg.end.t < t1:
             hi_seg.end.t = t1
@@ -125,7 +128,9 @@ def refine_endpoints(
             far = end_type(wall.alpha, wall.d, t0, -1.0, profile, cfg)
             wall.segments.insert(
                 0,
-                WallSegment(Endpoint(t0, far), Endpoint(t1, EndpointType.OCCLUDING, g.endpoint_var)),
+                WallSegment(
+                    Endpoint(t0, far), Endpoint(t1, EndpointType.OCCLUDING, g.endpoint_var)
+                ),
             )
     # an indefinite outer end now seen with free space past it is occluding
     for which in (0, 1):

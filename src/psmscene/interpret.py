@@ -1,0 +1,180 @@
+"""The per-frame loop (paper Fig. 1): ground, pose, features, hypotheses, interpretation.
+
+``Interpreter(config).step(frame) -> FrameResult`` is the streaming API; ``psmscene run``
+is built on it. Each step is on-line: the result of frame t depends only on frames 0..t.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psmscene.camera import backproject
+from psmscene.clutter import ClutterMap, ClutterRegion
+from psmscene.config import Config
+from psmscene.features.extract import extract_features
+from psmscene.frames import Frame, FrameFeatures, GroundPlane, PoseEstimate, world_from_camera
+from psmscene.geometry import transform_points
+from psmscene.ground import GroundEstimator
+from psmscene.pose import PoseTracker
+from psmscene.psm.filter import FilterStep, HypothesisFilter
+from psmscene.psm.freespace import FreeSpaceProfile, build_profile
+from psmscene.psm.model import PSMHypothesis
+from psmscene.render import label_images, project_model
+
+STAGES = ("backproject", "ground", "pose", "features", "hypotheses", "labels")
+
+
+@dataclass(slots=True)
+class FrameResult:
+    """Everything the pipeline knows after one frame."""
+
+    index: int
+    stem: str
+    timestamp: float
+    ground: GroundPlane
+    pose: PoseEstimate
+    world_from_camera: np.ndarray  # (4, 4) camera-to-world
+    features: FrameFeatures
+    filter: FilterStep
+    profile: FreeSpaceProfile
+    timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
+    plane_labels: np.ndarray | None = None  # (H, W) uint16 when labels were requested
+    scene_labels: np.ndarray | None = None
+
+    @property
+    def model(self) -> PSMHypothesis:
+        """The MAP hypothesis as it stands after this frame."""
+        return self.filter.map_hypothesis
+
+    @property
+    def hypotheses(self) -> int:
+        return self.filter.hypotheses
+
+
+@dataclass(slots=True)
+class Interpretation:
+    """The final output of a run: the MAP model and the clutter regions (CONTRACT.md 2)."""
+
+    frames: int
+    model: PSMHypothesis
+    ground: GroundPlane | None
+    posterior: float
+    hypotheses: int
+    clutter: list[ClutterRegion]
+
+
+class Interpreter:
+    """On-line interpretation of an RGB-D stream (paper II and III)."""
+
+    def __init__(self, config: Config | None = None, seed: int = 0) -> None:
+        self.cfg = config or Config()
+        stride = self.cfg.grid.stride
+        self.ground = GroundEstimator(self.cfg.ground, stride)
+        self.pose = PoseTracker(self.cfg.pose)
+        self.filter = HypothesisFilter(self.cfg)
+        self.clutter = ClutterMap(self.cfg.output.clutter_voxel)
+        self.rng = np.random.default_rng(seed)
+        self.frames = 0
+        self.last: FrameResult | None = None
+
+    def step(self, frame: Frame, labels: bool = False) -> FrameResult:
+        """Process one frame; with ``labels`` also paint labels/plane and labels/scene."""
+        cfg = self.cfg
+        stride = cfg.grid.stride
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        points = backproject(frame.depth, frame.camera, stride)
+        valid = points[..., 2] > 0
+        t1 = time.perf_counter()
+        timings["backproject"] = t1 - t0
+        ground = self.ground.estimate(frame, points)
+        t2 = time.perf_counter()
+        timings["ground"] = t2 - t1
+        pose = self.pose.track(frame, ground, points)
+        t3 = time.perf_counter()
+        timings["pose"] = t3 - t2
+        cam_to_world = world_from_camera(ground, pose.pose)
+        features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
+        t4 = time.perf_counter()
+        timings["features"] = t4 - t3
+        k = cfg.freespace.point_stride
+        sub = points[::k, ::k][valid[::k, ::k]]
+        world_pts = transform_points(cam_to_world, sub)
+        heading = pose.pose.theta
+        fov = frame.camera.horizontal_fov
+        profile = build_profile(world_pts, cam_to_world[:2, 3], heading, fov, cfg.freespace)
+        step = self.filter.step(
+            frame.index, features.vertical, features.point_sets, profile, heading, fov
+        )
+        self._accumulate_clutter(features, step)
+        t5 = time.perf_counter()
+        timings["hypotheses"] = t5 - t4
+        result = FrameResult(
+            frame.index,
+            frame.stem,
+            frame.timestamp,
+            ground,
+            pose,
+            cam_to_world,
+            features,
+            step,
+            profile,
+            timings,
+        )
+        if labels:
+            result.plane_labels, result.scene_labels = self.paint(frame, result)
+            timings["labels"] = time.perf_counter() - t5
+        self.frames += 1
+        self.last = result
+        return result
+
+    def paint(self, frame: Frame, result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
+        """labels/plane and labels/scene of the MAP hypothesis for this frame."""
+        projection = project_model(result.model, result.world_from_camera, frame.camera)
+        v_ok, c_ok = self._explained(result)
+        return label_images(projection, frame.depth, result.features, v_ok, c_ok, self.cfg.output)
+
+    @staticmethod
+    def _explained(result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
+        terms = result.filter.map_terms
+        nv, nc = len(result.features.vertical), len(result.features.point_sets)
+        if terms is None or not result.model.walls:
+            return np.zeros(nv, dtype=bool), np.zeros(nc, dtype=bool)
+        expl = terms.explanation
+        return expl.v_explained.astype(bool), expl.c_explained.astype(bool)
+
+    def _accumulate_clutter(self, features: FrameFeatures, step: FilterStep) -> None:
+        """Points of the features the MAP leaves unexplained become clutter (paper III)."""
+        if step.map_terms is None:
+            return
+        expl = step.map_terms.explanation
+        # without walls every feature is unexplained; with them, the explanation says
+        chunks = [
+            f.points for f, ok in zip(features.vertical, expl.v_explained, strict=True) if not ok
+        ]
+        chunks += [
+            c.points for c, ok in zip(features.point_sets, expl.c_explained, strict=True) if not ok
+        ]
+        if chunks:
+            self.clutter.add(np.concatenate(chunks))
+
+    def finish(self) -> Interpretation:
+        """The final MAP model and the clutter regions it leaves unexplained."""
+        model = self.filter.map
+        regions = self.clutter.regions(
+            model, self.cfg.output, self.cfg.likelihood, self.cfg.features.min_height
+        )
+        last = self.last
+        posterior = last.filter.posterior if last else 0.0
+        return Interpretation(
+            self.frames,
+            model,
+            last.ground if last else None,
+            posterior if math.isfinite(posterior) else 0.0,
+            len(self.filter.hypotheses),
+            regions,
+        )

@@ -1,0 +1,38 @@
+import numpy as np
+
+from psmscene.clutter import ClutterMap
+from psmscene.config import LikelihoodConfig, OutputConfig
+from psmscene.psm.model import EndpointType, PSMHypothesis, Wall
+
+
+def _blob(rng, centre, n=2000, size=0.2):
+    return centre + rng.uniform(-size, size, (n, 3))
+
+
+def test_regions_are_clustered_and_wall_points_dropped() -> None:
+    rng = np.random.default_rng(0)
+    cm = ClutterMap(0.02)
+    a = _blob(rng, np.array([1.0, 0.0, 0.4]))
+    b = _blob(rng, np.array([2.5, 1.0, 0.4]))
+    on_wall = np.column_stack([np.full(500, 3.0), rng.uniform(-1, 1, 500), rng.uniform(0, 2, 500)])
+    for chunk in np.array_split(np.vstack([a, b, on_wall]), 10):
+        cm.add(chunk)
+    wall = Wall.through(
+        0,
+        np.array([3.0, -2.0]),
+        np.array([3.0, 2.0]),
+        EndpointType.INDEFINITE,
+        EndpointType.INDEFINITE,
+    )
+    regions = cm.regions(PSMHypothesis(0, [wall]), OutputConfig(), LikelihoodConfig(), 0.05)
+    assert len(regions) == 2
+    cents = sorted(r.centroid[0] for r in regions)
+    assert abs(cents[0] - 1.0) < 0.05 and abs(cents[1] - 2.5) < 0.05
+
+
+def test_voxel_grid_bounds_memory() -> None:
+    rng = np.random.default_rng(1)
+    cm = ClutterMap(0.05)
+    for _ in range(50):  # the same object seen in 50 frames
+        cm.add(_blob(rng, np.array([1.0, 0.0, 0.5]), 3000, 0.25))
+    assert cm.voxel_count <= 11**3

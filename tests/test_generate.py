@@ -1,0 +1,146 @@
+import math
+
+import numpy as np
+from map_scenes import Surface, observe
+
+from psmscene.config import Config
+from psmscene.geometry import angle_difference
+from psmscene.psm.freespace import build_profile
+from psmscene.psm.generate import (
+    IdSource,
+    combine,
+    repair_violations,
+    simple_hypotheses,
+    wall_candidates,
+)
+from psmscene.psm.model import EndpointType
+from psmscene.psm.refine import refine_hypothesis
+
+CFG = Config()
+FOV = math.radians(57)
+
+
+def _frame(surfaces, cam, heading):
+    pts, feats = observe(surfaces, np.asarray(cam, float), heading)
+    return build_profile(pts, np.asarray(cam, float), heading, FOV, CFG.freespace), feats
+
+
+def _has_wall(h, alpha, d, tol_a=0.03, tol_d=0.05) -> bool:
+    return any(
+        angle_difference(w.alpha, alpha) < tol_a
+        and abs(w.d * math.cos(w.alpha - alpha) - d) < tol_d
+        for w in h.walls
+    )
+
+
+def test_corner_gives_a_dihedral_hypothesis() -> None:
+    # walls y = 2 (x < 1.5) and x = 1.5 (y < 2) meeting at (1.5, 2); camera looks at the corner
+    surfaces = [
+        Surface(np.array([-4.0, 2.0]), np.array([1.5, 2.0]), 2.5),
+        Surface(np.array([1.5, -4.0]), np.array([1.5, 2.0]), 2.5),
+    ]
+    profile, feats = _frame(surfaces, (0.0, 0.0), math.radians(50))
+    cands = wall_candidates(feats, CFG)
+    assert len(cands) == 2
+    hyps = simple_hypotheses(cands, profile, IdSource(), 0, CFG)
+    corner = [h for h in hyps if len(h.walls) == 2]
+    assert corner, "no two-wall hypothesis"
+    h = corner[0]
+    assert _has_wall(h, math.pi / 2, 2.0) and _has_wall(h, 0.0, 1.5)
+    ends = [e for w in h.walls for s in w.segments for e in (s.start, s.end)]
+    dihedral = [e for e in ends if e.type is EndpointType.DIHEDRAL]
+    assert len(dihedral) == 2
+    for w in h.walls:
+        p = w.point(
+            next(
+                e.t for s in w.segments for e in (s.start, s.end) if e.type is EndpointType.DIHEDRAL
+            )
+        )
+        assert np.hypot(p[0] - 1.5, p[1] - 2.0) < 0.03
+
+
+def test_corridor_gives_a_parallel_pair_and_no_wall_across_it() -> None:
+    surfaces = [
+        Surface(np.array([-2.0, 1.0]), np.array([8.0, 1.0]), 2.5),
+        Surface(np.array([-2.0, -1.0]), np.array([8.0, -1.0]), 2.5),
+    ]
+    profile, feats = _frame(surfaces, (0.0, 0.0), 0.0)
+    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    pairs = [h for h in hyps if len(h.walls) == 2]
+    assert any(_has_wall(h, math.pi / 2, 1.0) and _has_wall(h, math.pi / 2, -1.0) for h in pairs)
+    # the two corridor walls can never be joined at a corner
+    for h in hyps:
+        for w in h.walls:
+            assert all(
+                e.type is not EndpointType.DIHEDRAL for s in w.segments for e in (s.start, s.end)
+            )
+
+
+def test_box_front_wall_is_rejected() -> None:
+    # a box (0.6 m high) in front of a wall; the camera sees the wall above the box
+    surfaces = [
+        Surface(np.array([-0.5, 1.5]), np.array([0.5, 1.5]), 0.6),
+        Surface(np.array([-4.0, 3.0]), np.array([4.0, 3.0]), 2.5),
+    ]
+    cam = np.zeros(2)
+    pts, feats = observe(surfaces, cam, math.pi / 2)
+    above = [[x, 3.0, z] for x in np.linspace(-1.0, 1.0, 600) for z in np.arange(0.7, 1.2, 0.05)]
+    profile = build_profile(np.vstack([pts, above]), cam, math.pi / 2, FOV, CFG.freespace)
+    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    assert hyps
+    for h in hyps:
+        assert not _has_wall(h, math.pi / 2, 1.5, tol_d=0.1), "a wall at the box front survived"
+    assert any(_has_wall(h, math.pi / 2, 3.0) for h in hyps)
+
+
+def test_seeing_through_a_wall_opens_a_doorway() -> None:
+    walls_seen = [
+        Surface(np.array([-4.0, 2.0]), np.array([-0.2, 2.0]), 2.5),
+        Surface(np.array([0.7, 2.0]), np.array([4.0, 2.0]), 2.5),
+    ]
+    # a hypothesis made without seeing the doorway: one continuous wall
+    profile0, feats0 = _frame(
+        [Surface(np.array([-4.0, 2.0]), np.array([4.0, 2.0]), 2.5)], (0.0, 0.0), math.pi / 2
+    )
+    ids = IdSource()
+    h = next(
+        h
+        for h in simple_hypotheses(wall_candidates(feats0, CFG), profile0, ids, 0, CFG)
+        if len(h.walls) == 1
+    )
+    profile1, _ = _frame(walls_seen, (0.0, 0.0), math.pi / 2)
+    child = repair_violations(h, profile1, ids, 1, CFG)
+    assert child is not None
+    w = child.walls[0]
+    assert len(w.segments) == 2
+    inner = [w.segments[0].end, w.segments[1].start]
+    assert all(e.type is EndpointType.OCCLUDING for e in inner)
+    xs = sorted(float(w.point(e.t)[0]) for e in inner)
+    assert abs(xs[0] + 0.2) < 0.12 and abs(xs[1] - 0.7) < 0.12
+
+
+def test_combine_adds_the_far_wall_with_corners() -> None:
+    side = [
+        Surface(np.array([-2.0, 1.0]), np.array([4.5, 1.0]), 2.5),
+        Surface(np.array([-2.0, -1.0]), np.array([4.5, -1.0]), 2.5),
+    ]
+    far = Surface(np.array([4.5, -1.0]), np.array([4.5, 1.0]), 2.5)
+    ids = IdSource()
+    p0, f0 = _frame(side, (-1.0, 0.0), 0.0)  # far wall out of range
+    parent = next(
+        h for h in simple_hypotheses(wall_candidates(f0, CFG), p0, ids, 0, CFG) if len(h.walls) == 2
+    )
+    p1, f1 = _frame([*side, far], (1.0, 0.0), 0.0)
+    refine_hypothesis(parent, f1, parent.wall_ids(), p1, CFG)  # as the filter does first
+    simple = simple_hypotheses(wall_candidates(f1, CFG), p1, ids, 1, CFG)
+    children = [c for s in simple if (c := combine(parent, s, p1, ids, 1, CFG)) is not None]
+    best = [c for c in children if len(c.walls) == 3 and _has_wall(c, 0.0, 4.5)]
+    assert best
+    c = best[0]
+    n_dihedral = sum(
+        e.type is EndpointType.DIHEDRAL
+        for w in c.walls
+        for s in w.segments
+        for e in (s.start, s.end)
+    )
+    assert n_dihedral == 4
