@@ -45,7 +45,7 @@ def _wall(h, alpha, d, tol_a=0.03, tol_d=0.06):
 def test_corridor_map_has_side_walls_doorway_and_far_wall() -> None:
     cfg = Config()
     poses = [(-2.0 + 0.1 * i, 0.0, 0.0) for i in range(40)]  # 4 m along the corridor
-    f, step = _run(cfg, _corridor(), poses)
+    _, step = _run(cfg, _corridor(), poses)
     h = step.map_hypothesis
     left, right, far = _wall(h, math.pi / 2, 1.0), _wall(h, math.pi / 2, -1.0), _wall(h, 0.0, 6.0)
     assert left is not None and right is not None and far is not None, [

@@ -10,7 +10,8 @@ CFG = FreeSpaceConfig()
 FOV = math.radians(57)
 
 
-def _profile(surfaces, cam=np.zeros(2), heading=math.pi / 2):
+def _profile(surfaces, heading=math.pi / 2):
+    cam = np.zeros(2)
     pts, feats = observe(surfaces, cam, heading)
     return build_profile(pts, cam, heading, FOV, CFG), feats
 

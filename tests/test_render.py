@@ -18,7 +18,7 @@ from psmscene.render import label_images, project_model
 CAM = CameraIntrinsics(640, 480, 589.0, 589.0, 319.5, 239.5)
 
 
-def _camera(height=0.8, pitch=math.radians(15)) -> np.ndarray:
+def _camera(height: float = 0.8, pitch: float = 0.2618) -> np.ndarray:
     n = np.array([0.0, -math.cos(pitch), -math.sin(pitch)])
     g = GroundPlane(n, height, np.zeros((1, 1), bool), 1)
     return world_from_camera(g, Pose2.identity())
