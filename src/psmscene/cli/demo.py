@@ -1,0 +1,44 @@
+"""`psmscene demo`: render the built-in synthetic scene (cached) and run the main job on it."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "demo",
+        help="render a built-in synthetic scene and interpret it (the quick start)",
+        description="Render a built-in synthetic scene (cached under ~/.cache/psmscene, or "
+        "$PSMSCENE_CACHE) and run `psmscene run` on it; the scores against its exact ground "
+        "truth are printed at the end.",
+    )
+    p.add_argument("--scene", default="corridor", help="scene name (default: corridor)")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    p.add_argument("--frames", type=int, default=None, help="render only N frames")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from psmscene.cli import run as run_cmd
+    from psmscene.synth.cache import cached_scene
+
+    seq = cached_scene(args.scene, frames=args.frames)
+    print(f"psmscene demo: scene '{args.scene}' at {seq}")
+    print(
+        f"  equivalent to: psmscene synth --scene {args.scene} --out {seq} && "
+        f"psmscene run {seq} --out {args.out}"
+    )
+    ns = argparse.Namespace(
+        seq=seq,
+        out=args.out,
+        label_every=None,
+        config=None,
+        preset=None,
+        no_clutter=False,
+        camera=None,
+        max_frames=None,
+        quiet=False,
+    )
+    return run_cmd.run(ns)
