@@ -30,19 +30,58 @@ class GridConfig:
 
 @dataclass
 class GroundConfig:
-    """Ground-plane extraction (paper II-A)."""
+    """Ground-plane extraction and the camera-to-local transform (paper II-A).
+
+    A point is a ground inlier when its distance to the plane is at most
+    ``inlier_distance + inlier_sigmas * sigma(z) * h / z``: ``sigma(z)`` is the depth noise
+    ``depth_noise_base + depth_noise_quadratic * (z - depth_noise_offset)^2`` and ``h / z``
+    turns a depth error along the viewing ray into a distance from the plane.
+    """
 
     normal_angle_max: float = param(
         math.pi / 6, "rad", "max angle between a candidate's normal and N_appx", "II-A fn. 1"
     )
     normal_stride: int = param(4, "px", "grid spacing of the integral-image normals")
-    normal_window: int = param(5, "px", "half-size of the normal smoothing window (on that grid)")
-    ransac_iterations: int = param(64, "", "RANSAC plane hypotheses per frame")
-    inlier_distance: float = param(0.02, "m", "point-to-plane distance of a ground inlier")
-    inlier_distance_per_m2: float = param(
-        0.004, "m/m^2", "extra inlier tolerance per squared metre of depth (sensor noise)"
+    normal_window: int = param(
+        2, "px", "half-size of the box window and of the tangent step (on the normal grid)"
+    )
+    normal_min_valid: float = param(
+        0.5, "", "a normal needs this share of valid depths in each box window"
+    )
+    normal_depth_jump: float = param(
+        0.1, "", "neighbours whose depths differ by this share of the depth are a discontinuity"
+    )
+    ransac_iterations: int = param(128, "", "RANSAC plane hypotheses per frame")
+    ransac_points: int = param(512, "", "candidates subsampled to score the hypotheses")
+    ransac_min_points: int = param(30, "", "fewer candidate points than this: RANSAC fails")
+    ransac_seed: int = param(0, "", "seed of the RANSAC sampler (runs are repeatable)")
+    refine_iterations: int = param(3, "", "least-squares refinements on the inliers")
+    refine_slack: float = param(
+        2.0, "", "the refinements take candidates within this many inlier tolerances"
+    )
+    inlier_distance: float = param(0.003, "m", "point-to-plane tolerance at zero depth noise")
+    inlier_sigmas: float = param(2.0, "", "depth-noise sigmas added to the inlier tolerance")
+    depth_noise_base: float = param(0.0012, "m", "depth noise sigma(z): constant term")
+    depth_noise_quadratic: float = param(0.0019, "1/m", "depth noise sigma(z): quadratic term")
+    depth_noise_offset: float = param(0.4, "m", "depth noise sigma(z): depth of least noise")
+    mask_window: int = param(3, "px", "side of the box that averages plane residuals for the mask")
+    mask_sigmas: float = param(
+        0.5, "", "depth-noise sigmas of the averaged residual's tolerance (mask)"
     )
     close_kernel: int = param(5, "px", "side of the morphological close on the working grid")
+    close_slack: float = param(
+        3.0, "", "pixels the close adds must be within this many inlier tolerances of the plane"
+    )
+    ransac_planes: int = param(
+        3, "", "sequential RANSAC rounds: planes fitted to what earlier planes leave"
+    )
+    lower_plane_ratio: float = param(
+        0.1, "", "a plane needs this share of the candidates to compete as the ground"
+    )
+    lower_plane_margin: float = param(
+        0.1, "m", "a plane must be this much lower than another to count as a lower plane"
+    )
+    min_height: float = param(0.05, "m", "the camera is at least this far above the ground")
     min_inlier_fraction: float = param(
         0.03, "", "fewer ground inliers than this share of valid pixels: use the filtered plane"
     )
@@ -51,6 +90,14 @@ class GroundConfig:
     )
     max_jump_height: float = param(0.05, "m", "measured height this far from the filter: reject")
     max_jump_angle: float = param(0.05, "rad", "measured normal this far from the filter: reject")
+    hypothesis_gate: float = param(
+        2.0, "", "RANSAC hypotheses within this many jump limits count as consistent"
+    )
+    reinit_after: int = param(
+        15, "frames", "this many consistent rejected measurements in a row: restart the filter"
+    )
+    default_height: float = param(0.8, "m", "height assumed before any ground was measured")
+    default_pitch: float = param(0.0, "rad", "pitch assumed before any ground was measured")
 
 
 @dataclass
