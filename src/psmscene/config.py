@@ -56,6 +56,9 @@ class GroundConfig:
     ransac_min_points: int = param(30, "", "fewer candidate points than this: RANSAC fails")
     ransac_seed: int = param(0, "", "seed of the RANSAC sampler (runs are repeatable)")
     refine_iterations: int = param(3, "", "least-squares refinements on the inliers")
+    refine_normal_angle: float = param(
+        0.2, "rad", "the refinements take candidates whose normal is this close to the plane's"
+    )
     refine_slack: float = param(
         2.0, "", "the refinements take candidates within this many inlier tolerances"
     )

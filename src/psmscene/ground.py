@@ -207,20 +207,25 @@ class GroundEstimator:
         cos_max = math.cos(cfg.normal_angle_max)
         ok &= normals @ n_appx.astype(np.float32) >= np.float32(cos_max)
         flat = coarse.reshape(-1, 3)
-        cand = flat.take(np.flatnonzero(ok), axis=0)
+        idx = np.flatnonzero(ok)
+        cand = flat.take(idx, axis=0)
+        cand_n = normals.reshape(-1, 3).take(idx, axis=0)
         if len(cand) < cfg.ransac_min_points:
             return None
         hyp = self._ransac(cand, n_appx)
         if hyp is None:
             return None
         normal, height = hyp
-        # Least squares on the candidates' inliers: surfaces whose normal is not up (a box
-        # face rising from the floor) cannot pull the plane.
+        # Least squares on the inliers among the candidates whose normal agrees with the
+        # plane's: the foot of a wall or a box (normals blended with the floor's) cannot
+        # pull the plane.
         valid = np.ones(len(cand), bool)
         slope = self._slope(cand[:, 2], valid)
         sigma = self._sigma(cand[:, 2])
+        cos_refine = np.float32(math.cos(cfg.refine_normal_angle))
         for _ in range(max(1, cfg.refine_iterations)):
             inl = self._inliers(cand, valid, slope, normal, height, cfg.refine_slack)
+            inl &= cand_n @ normal.astype(np.float32) >= cos_refine
             sel = np.flatnonzero(inl)
             if sel.size < cfg.ransac_min_points:
                 return None
