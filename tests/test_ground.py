@@ -219,3 +219,29 @@ def test_reset_forgets_the_filter() -> None:
     assert est.filtered is not None
     est.reset()
     assert est.filtered is None and np.allclose(est.n_appx, CAMERA_UP)
+
+
+def test_a_plane_above_the_camera_is_never_the_ground() -> None:
+    """The floor image flipped upside down is a ceiling 0.8 m above: no ground, fallback."""
+    est = GroundEstimator(GroundConfig(), STRIDE)
+    est.estimate(frame_of("brief", seed=0))
+    depth, _ = render(replace(CLUTTERED, boxes=[], wall_x=None, roll=0.0, pitch=0.0))
+    ceiling = make_frame(noisy(depth[::-1].copy(), np.random.default_rng(0)), 1)
+    g = est.estimate(ceiling)
+    assert not g.measured and abs(g.height - 0.8) < 0.01
+    fresh = GroundEstimator(GroundConfig(), STRIDE).estimate(ceiling)
+    assert not fresh.measured and fresh.height == GroundConfig().default_height
+
+
+def test_a_filter_started_on_a_table_top_recovers_the_floor() -> None:
+    """First view: only a 0.4 m table top. The floor, once seen for reinit_after frames,
+    takes over; until then the table plane is kept with measured=False."""
+    cfg = replace(GroundConfig(), reinit_after=3)
+    est = GroundEstimator(cfg, STRIDE)
+    only_table = Scene(boxes=[(0.9, 3.5, -3.0, 3.0, 0.4)], wall_x=5.0)
+    depth, _ = render(only_table)
+    g = est.estimate(make_frame(noisy(depth, np.random.default_rng(0))))
+    assert g.measured and abs(g.height - 0.4) < 0.01
+    out = [est.estimate(frame_of("brief", seed=i, index=i)) for i in range(1, 5)]
+    assert [g.measured for g in out] == [False, False, True, True]
+    assert abs(out[-1].height - 0.8) < 0.01

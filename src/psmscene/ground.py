@@ -2,22 +2,33 @@
 
 One frame goes through:
 
-1. integral-image normals on a coarse grid (:mod:`psmscene.normals`);
+1. integral-image normals on a coarse grid (``normal_stride``; :mod:`psmscene.normals`);
 2. candidates: pixels whose normal is within ``normal_angle_max`` (phi_ground = pi/6) of
    the expected up normal N_appx: the camera's -y axis at first, then the filtered normal;
-3. RANSAC on the candidates for a plane whose normal is within phi_ground of N_appx and
-   that lies below the camera, scored with a depth-dependent inlier tolerance; among
-   competing horizontal planes (floor, table or box tops) the one consistent with the
-   filtered plane wins, else the lowest one with enough support of its own;
-4. least-squares refinement on the inliers of the working grid, then the ground mask:
-   inliers, closed morphologically, where the close may only add pixels near the plane
-   (so thin clutter such as legs is not swallowed) and only valid depths count;
-5. a temporal filter of height, pitch and roll (the camera is rigidly mounted): a frame
-   with too little ground, a failed RANSAC or a measurement that jumps far from the filter
-   uses the filtered plane instead (``GroundPlane.measured`` is False).
+3. sequential vectorised RANSAC on a subsample of the candidates for planes whose normal
+   is within phi_ground of N_appx and that lie below the camera (height >= min_height),
+   scored with a tolerance that grows with the depth noise. Among competing horizontal
+   planes (floor, table or box tops) the one consistent with the filter wins; without a
+   filter, or with none consistent, the lowest plane with enough support of its own;
+4. least squares on the candidates that are inliers of that plane and whose normal agrees
+   with it: a fit of the inverse depth, linear in the ray coordinates, which unlike total
+   least squares is not biased by depth noise along the rays (:func:`fit_plane`);
+5. the ground mask on the working grid: valid pixels near the plane whose residual,
+   averaged over their near-plane neighbours, is small; closed morphologically, where the
+   close may only add near-plane pixels (thin clutter such as a leg is not swallowed);
+6. the rigid-mount filter of height, pitch and roll (exponential, gain ``filter_gain``,
+   a running mean over the first frames). A frame with too few ground inliers
+   (``min_inlier_fraction``), a failed RANSAC or a measurement that jumps from the filter
+   (``max_jump_height``, ``max_jump_angle``) returns the filtered plane and its mask with
+   ``measured=False``; ``reinit_after`` consistent jumps in a row restart the filter.
 
-Before any ground was measured the fallback is the default plane of the config: height
-``default_height``, pitch ``default_pitch``, roll 0.
+A measured frame returns its own plane (not the filtered one). Before any ground has been
+measured the fallback is the default plane of the config: height ``default_height``,
+pitch ``default_pitch``, roll 0.
+
+The inlier tolerance of a point at depth z for a plane at height h is
+``inlier_distance + inlier_sigmas * sigma(z) * h / z``: a depth error e along the viewing
+ray moves a ground point by e * h / z off the plane (sigma(z) is the sensor model).
 """
 
 from __future__ import annotations
@@ -135,6 +146,8 @@ class GroundEstimator:
         if points is None:
             points = backproject(frame.depth, frame.camera, self.stride)
         pts = np.ascontiguousarray(points, dtype=np.float32)
+        if pts.ndim != 3 or pts.shape[2] != 3:
+            raise ValueError(f"points must be (h, w, 3), got {pts.shape}")
         shape = pts.shape[:2]
         flat = pts.reshape(-1, 3)
         valid = flat[:, 2] > 0
@@ -293,6 +306,14 @@ class GroundEstimator:
             ]
             if consistent:
                 best = max(consistent, key=lambda p: p[2])
+                # A clearly lower plane with at least as much support is still returned:
+                # the filter rejects it as a jump, but if it persists the filter restarts
+                # on it (a filter that started on a table top recovers the floor).
+                lower = [
+                    p for p in planes if p[2] >= best[2] and p[1] > best[1] + cfg.lower_plane_margin
+                ]
+                if lower:
+                    best = max(lower, key=lambda p: p[1])
                 return best[0], best[1]
 
         # The ground is the lowest large plane: a plane clearly below the best-supported
