@@ -132,10 +132,60 @@ def open3d_peer(
     return t, p, r, abs(abs(float(model[3])) / float(np.linalg.norm(model[:3])) - scene.height)
 
 
+def bench_synth(frames: int, use_o3d: bool) -> None:
+    """The project's synthetic scenes (psmscene.synth): truth from gt/mount.json, gt/scene."""
+    import importlib
+    import json
+
+    from psmscene.io.sequence import open_sequence
+
+    cache = importlib.import_module("psmscene.synth.cache")
+    scenes = importlib.import_module("psmscene.synth.scenes")
+    for name in scenes.scene_names():
+        path = cache.cached_scene(name, frames=frames)
+        mount = json.loads((path / "gt" / "mount.json").read_text())
+        truth_scene = Scene(
+            height=mount["height"], pitch=mount["pitch"], roll=mount["roll"], boxes=[]
+        )
+        est = GroundEstimator(GroundConfig(), STRIDE)
+        t_est, err_h, err_n, prec, rec, o3d_rows, measured = [], [], [], [], [], [], 0
+        kept = []
+        for frame in open_sequence(path).frames():
+            label = cv2.imread(str(path / "gt" / "scene" / f"{frame.stem}.png"), -1)
+            truth = label[::STRIDE, ::STRIDE] == FLOOR
+            pts = backproject(frame.depth, frame.camera, STRIDE)
+            t0 = time.perf_counter()
+            g = est.estimate(frame, pts)
+            t_est.append(time.perf_counter() - t0)
+            measured += g.measured
+            err_h.append(abs(g.height - truth_scene.height))
+            err_n.append(angle_deg(g.normal_camera, truth_scene.normal))
+            p, r = scores(g.mask, truth)
+            prec.append(p)
+            rec.append(r)
+            kept.append((pts, truth))
+        for pts, truth in kept if use_o3d else []:  # a separate pass, as above
+            o3d_rows.append(open3d_peer(pts, truth, truth_scene))
+        print(
+            f"synth {name:18s} psmscene: {1e3 * np.median(t_est):5.2f} ms  "
+            f"|dh| med {100 * np.median(err_h):.2f} max {100 * np.max(err_h):.2f} cm  "
+            f"angle med {np.median(err_n):.3f} max {np.max(err_n):.3f} deg  "
+            f"P {np.median(prec):.4f} (min {np.min(prec):.4f})  R {np.median(rec):.4f} "
+            f"(min {np.min(rec):.4f})  measured {measured}/{len(t_est)}"
+        )
+        if o3d_rows:
+            t, p, r, eh = (np.array(c) for c in zip(*o3d_rows, strict=True))
+            print(
+                f"{'':24s} open3d:   {1e3 * np.median(t):6.2f} ms  "
+                f"|dh| med {100 * np.median(eh):.2f} cm  P {np.median(p):.4f}  R {np.median(r):.4f}"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--no-open3d", action="store_true")
+    ap.add_argument("--synth-frames", type=int, default=20, help="frames per synthetic scene")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     use_o3d = not args.no_open3d
@@ -155,6 +205,12 @@ def main() -> None:
     )
     for name, scene in SCENES.items():
         bench_scene(name, scene, args.frames, use_o3d)
+    try:
+        __import__("psmscene.synth.cache")
+    except ImportError:
+        print("psmscene.synth not available: synthetic scenes skipped")
+    else:
+        bench_synth(args.synth_frames, use_o3d)
 
 
 if __name__ == "__main__":

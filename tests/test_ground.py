@@ -155,7 +155,7 @@ def test_facing_a_wall_falls_back_to_the_filtered_plane() -> None:
     assert not first.measured
     assert first.height == cfg.default_height
     assert first.pitch == pytest.approx(cfg.default_pitch) and first.roll == pytest.approx(0.0)
-    assert np.allclose(first.normal_camera, CAMERA_UP)
+    assert np.allclose(first.normal_camera, CAMERA_UP) and not first.mask.any()
 
     good = est.estimate(frame_of("brief", seed=1, index=1))
     assert good.measured

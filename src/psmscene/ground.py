@@ -24,7 +24,7 @@ One frame goes through:
 
 A measured frame returns its own plane (not the filtered one). Before any ground has been
 measured the fallback is the default plane of the config: height ``default_height``,
-pitch ``default_pitch``, roll 0.
+pitch ``default_pitch``, roll 0, with an empty mask (a guess explains no pixels).
 
 The inlier tolerance of a point at depth z for a plane at height h is
 ``inlier_distance + inlier_sigmas * sigma(z) * h / z``: a depth error e along the viewing
@@ -43,6 +43,9 @@ from psmscene.camera import backproject
 from psmscene.config import GroundConfig
 from psmscene.frames import Frame, GroundPlane
 from psmscene.normals import integral_normals
+
+#: Numerical guard: 3-point samples spanning an angle with a smaller sine are degenerate.
+_MIN_SINE = 0.05
 
 #: N_appx of the first frame: the camera's down axis [0, 1, 0] flipped to point up (II-A fn. 1).
 CAMERA_UP = np.array([0.0, -1.0, 0.0])
@@ -72,7 +75,7 @@ def fit_plane(points: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, float]
     z = p[:, 2]
     s = z / np.asarray(sigma, dtype=np.float64)
     q = p * s[:, None]  # rows: (ray coordinates) * sqrt(weight)
-    theta = np.linalg.solve(q.T @ q, q.T @ s)
+    theta = np.linalg.lstsq(q.T @ q, q.T @ s, rcond=None)[0]
     norm = float(np.linalg.norm(theta))
     return -theta / norm, 1.0 / norm
 
@@ -162,6 +165,8 @@ class GroundEstimator:
                     return self._result(plane, mask, inliers, measured=True)
 
         plane = self._fallback_plane()
+        if self._filter is None:  # a guess explains no pixels
+            return self._result(plane, np.zeros(shape, bool), 0, measured=False)
         mask, inliers = self._mask(flat, valid, slope, *plane, shape)
         return self._result(plane, mask, inliers, measured=False)
 
@@ -341,7 +346,7 @@ class GroundEstimator:
         nrm = np.cross(a, b)
         length = np.linalg.norm(nrm, axis=1)
         span = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-        good = length > 0.05 * np.maximum(span, 1e-12)  # not (nearly) collinear
+        good = length > _MIN_SINE * np.maximum(span, 1e-12)  # not (nearly) collinear
         nrm /= np.maximum(length, 1e-12)[:, None]
         nrm[nrm @ n_appx < 0] *= -1.0
         hgt = -np.einsum("ij,ij->i", nrm, p0)
