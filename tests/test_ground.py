@@ -245,3 +245,20 @@ def test_a_filter_started_on_a_table_top_recovers_the_floor() -> None:
     out = [est.estimate(frame_of("brief", seed=i, index=i)) for i in range(1, 5)]
     assert [g.measured for g in out] == [False, False, True, True]
     assert abs(out[-1].height - 0.8) < 0.01
+
+
+@pytest.mark.parametrize("stride", [1, 3, 4])
+def test_dropouts_and_other_working_grids(stride: int) -> None:
+    """20 % random dropouts and a large hole; the mask follows the working grid asked for."""
+    depth, label = _render("brief")
+    rng = np.random.default_rng(5)
+    d = noisy(depth, rng)
+    d[rng.random(d.shape) < 0.2] = 0.0
+    d[300:400, 100:300] = 0.0
+    g = GroundEstimator(GroundConfig(), stride).estimate(make_frame(d))
+    assert g.measured and g.stride == stride
+    assert g.mask.shape == d[::stride, ::stride].shape
+    assert abs(g.height - 0.8) < 0.01 and angle_deg(g.normal_camera, CLUTTERED.normal) < 0.5
+    truth = (label[::stride, ::stride] == FLOOR) & (d[::stride, ::stride] > 0)
+    hit = np.count_nonzero(g.mask & truth)
+    assert hit / np.count_nonzero(g.mask) >= 0.99 and hit / np.count_nonzero(truth) >= 0.97

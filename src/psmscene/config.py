@@ -59,6 +59,7 @@ class GroundConfig:
     refine_normal_angle: float = param(
         0.2, "rad", "the refinements take candidates whose normal is this close to the plane's"
     )
+    refine_max_points: int = param(4000, "", "inliers subsampled for a least-squares refinement")
     refine_slack: float = param(
         2.0, "", "the refinements take candidates within this many inlier tolerances"
     )

@@ -247,6 +247,8 @@ class GroundEstimator:
             sel = np.flatnonzero(inl)
             if sel.size < cfg.ransac_min_points:
                 return None
+            if sel.size > cfg.refine_max_points:  # an even subsample is as good, and faster
+                sel = sel[:: -(-sel.size // cfg.refine_max_points)]
             normal, height = fit_plane(cand.take(sel, axis=0), sigma.take(sel))
             if normal @ n_appx < cos_max or height < cfg.min_height:
                 return None
