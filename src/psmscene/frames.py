@@ -160,10 +160,18 @@ class VerticalPlaneFeature:
     start: np.ndarray  # (2,) map point, one end of the visible segment
     end: np.ndarray  # (2,) the other end
     points: np.ndarray = field(repr=False)  # (N, 3) float32 world points that formed it
+    top: float = math.nan  # height of the plane's highest points, metres (world z)
+    visible_top: float = math.nan  # height at which the image's top edge cuts the plane
 
     @property
     def length(self) -> float:
         return float(np.linalg.norm(self.end - self.start))
+
+    def is_capped(self, margin: float, max_height: float) -> bool:
+        """True if the camera sees above this plane: its top is well below what is in view
+        (and below ``max_height``), so it cannot be a floor-to-ceiling wall."""
+        ceiling = min(self.visible_top, max_height)
+        return bool(self.top < ceiling - margin)
 
 
 @dataclass(slots=True)

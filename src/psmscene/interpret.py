@@ -16,7 +16,15 @@ from psmscene.camera import backproject
 from psmscene.clutter import ClutterMap, ClutterRegion
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
-from psmscene.frames import Frame, FrameFeatures, GroundPlane, PoseEstimate, world_from_camera
+from psmscene.frames import (
+    CameraIntrinsics,
+    Frame,
+    FrameFeatures,
+    GroundPlane,
+    PoseEstimate,
+    VerticalPlaneFeature,
+    world_from_camera,
+)
 from psmscene.geometry import transform_points
 from psmscene.ground import GroundEstimator
 from psmscene.pose import PoseTracker
@@ -67,6 +75,28 @@ class Interpretation:
     clutter: list[ClutterRegion]
 
 
+def annotate_vertical_extent(
+    vertical: list[VerticalPlaneFeature], cam_to_world: np.ndarray, camera: CameraIntrinsics
+) -> None:
+    """Set each feature's ``top`` (highest point) and ``visible_top``: the height at which the
+    image's top row cuts the vertical line over the feature's centre (solved in closed form:
+    the image row of a world point is a ratio of linear functions of its height)."""
+    r = cam_to_world[:3, :3]
+    o = cam_to_world[:3, 3]
+    for f in vertical:
+        f.top = float(np.percentile(f.points[:, 2], 98)) if len(f.points) else math.nan
+        c = 0.5 * (f.start + f.end)
+        base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
+        up = r.T @ np.array([0.0, 0.0, 1.0])  # change per metre of height
+        # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
+        den = camera.fy * up[1] + camera.cy * up[2]
+        if abs(den) < 1e-12:
+            f.visible_top = math.inf
+            continue
+        h = -(camera.fy * base[1] + camera.cy * base[2]) / den
+        f.visible_top = float(h) if h > 0 else math.inf
+
+
 class Interpreter:
     """On-line interpretation of an RGB-D stream (paper II and III)."""
 
@@ -99,6 +129,7 @@ class Interpreter:
         timings["pose"] = t3 - t2
         cam_to_world = world_from_camera(ground, pose.pose)
         features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
+        annotate_vertical_extent(features.vertical, cam_to_world, frame.camera)
         t4 = time.perf_counter()
         timings["features"] = t4 - t3
         k = cfg.freespace.point_stride

@@ -99,6 +99,8 @@ def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[W
         f = features[i]
         if f.length < g.min_candidate_length:
             continue
+        if f.is_capped(g.cap_margin, cfg.features.max_height):
+            continue  # the camera sees above it: not a floor-to-ceiling wall
         for k, c in enumerate(cands):
             if angle_difference(c.alpha, f.alpha) > g.candidate_angle:
                 continue

@@ -23,7 +23,7 @@ import numpy as np
 from psmscene.config import Config
 from psmscene.frames import VerticalPlaneFeature
 from psmscene.geometry import along_line, angle_difference, signed_distance
-from psmscene.psm.freespace import FreeSpaceProfile
+from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment
 from psmscene.psm.generate import end_type
 from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment
 
@@ -104,16 +104,18 @@ def refine_endpoints(
             gain = var / (var + g.endpoint_var)
             e.t += gain * (z - e.t)
             e.var = (1.0 - gain) * var
-    # features overlapping or touching a segment with an indefinite end extend it
+    # features beyond an indefinite end extend the wall, across a gap too if the camera
+    # does not see through the gap (something nearer hides it: the wall may continue)
     lo_seg, hi_seg = wall.segments[0], wall.segments[-1]
     for t0, t1 in intervals:
-        if (
-            lo_seg.start.type is EndpointType.INDEFINITE
-            and t0 < lo_seg.start.t <= t1 + g.extend_gap
-        ):
-            lo_seg.start.t = t0
-        if hi_seg.end.type is EndpointType.INDEFINITE and t0 - g.extend_gap <= hi_seg.end.t < t1:
-            hi_seg.end.t = t1
+        if lo_seg.start.type is EndpointType.INDEFINITE and t0 < lo_seg.start.t:
+            gap = lo_seg.start.t - t1
+            if gap <= g.extend_gap or _gap_is_hidden(wall, t1, lo_seg.start.t, profile, cfg):
+                lo_seg.start.t = t0
+        if hi_seg.end.type is EndpointType.INDEFINITE and t1 > hi_seg.end.t:
+            gap = t0 - hi_seg.end.t
+            if gap <= g.extend_gap or _gap_is_hidden(wall, hi_seg.end.t, t0, profile, cfg):
+                hi_seg.end.t = t1
     # features beyond an occluding outer end: the wall continues after an opening
     for t0, t1 in intervals:
         if t1 - t0 < g.min_candidate_length:
@@ -142,6 +144,14 @@ def refine_endpoints(
                 e.type, e.var = EndpointType.OCCLUDING, g.endpoint_var
     wall.sort_segments()
     _merge_overlapping(wall)
+
+
+def _gap_is_hidden(
+    wall: Wall, t0: float, t1: float, profile: FreeSpaceProfile, cfg: Config
+) -> bool:
+    """True if no ray of this frame sees through the wall's line between t0 and t1."""
+    rays = rays_through_segment(profile, wall.alpha, wall.d, t0, t1, cfg.freespace)
+    return not rays.violated.any()
 
 
 def _merge_overlapping(wall: Wall) -> None:
