@@ -165,7 +165,13 @@ class Interpreter:
 
     def paint(self, frame: Frame, result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
         """labels/plane and labels/scene of the MAP hypothesis for this frame."""
-        projection = project_model(result.model, result.world_from_camera, frame.camera)
+        projection = project_model(
+            result.model,
+            result.world_from_camera,
+            frame.camera,
+            observed_depth=frame.depth,
+            margin=self.cfg.output.clutter_margin,
+        )
         v_ok, c_ok = self._explained(result)
         return label_images(projection, frame.depth, result.features, v_ok, c_ok, self.cfg.output)
 

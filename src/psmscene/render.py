@@ -20,7 +20,7 @@ from psmscene.camera import cached_pixel_rays
 from psmscene.config import OutputConfig
 from psmscene.frames import CameraIntrinsics, FrameFeatures, PixelKind
 from psmscene.io.labels import CLUTTER, GROUND, UNLABELLED, WALL_BASE
-from psmscene.psm.model import PSMHypothesis
+from psmscene.psm.model import EndpointType, PSMHypothesis
 
 
 @dataclass(slots=True)
@@ -32,9 +32,20 @@ class ModelProjection:
 
 
 def project_model(
-    h: PSMHypothesis, world_from_camera: np.ndarray, camera: CameraIntrinsics, stride: int = 1
+    h: PSMHypothesis,
+    world_from_camera: np.ndarray,
+    camera: CameraIntrinsics,
+    stride: int = 1,
+    observed_depth: np.ndarray | None = None,
+    margin: float = 0.1,
 ) -> ModelProjection:
-    """Ray-cast the ground and the walls of ``h`` for every pixel of the (strided) image."""
+    """Ray-cast the ground and the walls of ``h`` for every pixel of the (strided) image.
+
+    With ``observed_depth``, a wall also continues past its *indefinite* ends (its end has
+    not been seen, so it may go on) wherever the observation does not contradict it: where
+    the pixel's observed point lies in front of the extension (clutter hides the wall
+    there), not behind it (the camera sees past the wall's end).
+    """
     rx, ry = cached_pixel_rays(camera, stride)
     r = world_from_camera[:3, :3].astype(np.float32)
     o = world_from_camera[:3, 3]
@@ -64,6 +75,27 @@ def project_model(
         ok &= inside
         best[ok] = tw[ok]
         labels[ok] = WALL_BASE + w.id
+    if observed_depth is not None:
+        z_obs = observed_depth[::stride, ::stride]
+        for w in h.walls:
+            first, last = w.segments[0].start, w.segments[-1].end
+            open_lo = first.type is EndpointType.INDEFINITE
+            open_hi = last.type is EndpointType.INDEFINITE
+            if not (open_lo or open_hi):
+                continue
+            ca, sa = math.cos(w.alpha), math.sin(w.alpha)
+            denom = ca * dx + sa * dy
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tw = np.float32(w.d - (ca * o[0] + sa * o[1])) / denom
+            along = np.float32(-sa * o[0] + ca * o[1]) + tw * (-sa * dx + ca * dy)
+            beyond = np.zeros(tw.shape, dtype=bool)
+            if open_lo:
+                beyond |= along < first.t
+            if open_hi:
+                beyond |= along > last.t
+            ok = beyond & (tw > 0) & (tw < best) & (z_obs > 0) & (z_obs <= tw + margin)
+            best[ok] = tw[ok]
+            labels[ok] = WALL_BASE + w.id
     return ModelProjection(labels, best)
 
 
