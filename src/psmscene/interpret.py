@@ -83,18 +83,17 @@ def annotate_vertical_extent(
     the image row of a world point is a ratio of linear functions of its height)."""
     r = cam_to_world[:3, :3]
     o = cam_to_world[:3, 3]
+    up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
+    den = camera.fy * up[1] + camera.cy * up[2]
     for f in vertical:
         f.top = float(np.percentile(f.points[:, 2], 98)) if len(f.points) else math.nan
-        c = 0.5 * (f.start + f.end)
-        base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
-        up = r.T @ np.array([0.0, 0.0, 1.0])  # change per metre of height
-        # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
-        den = camera.fy * up[1] + camera.cy * up[2]
-        if abs(den) < 1e-12:
-            f.visible_top = math.inf
-            continue
-        h = -(camera.fy * base[1] + camera.cy * base[2]) / den
-        f.visible_top = float(h) if h > 0 else math.inf
+        tops = []
+        for c in (f.start, f.end):
+            base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
+            # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
+            h = -(camera.fy * base[1] + camera.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
+            tops.append(h if h > 0 else math.inf)
+        f.visible_top = float(min(tops))
 
 
 class Interpreter:

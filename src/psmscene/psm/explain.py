@@ -59,6 +59,7 @@ class PreparedFeatures:
     c_points: np.ndarray  # (K, 2) subsampled map points of all point sets, concatenated
     c_owner: np.ndarray  # (K,) index of the point set of each point
     c_count: np.ndarray  # (C,) subsampled points per point set
+    v_capped: np.ndarray | None = None  # (V,) bool: planes the camera sees above (no wall)
 
     @property
     def n_v(self) -> int:
@@ -73,9 +74,12 @@ def prepare_features(
     vertical: Sequence[VerticalPlaneFeature],
     point_sets: Sequence[PointSetFeature],
     cfg: LikelihoodConfig | None = None,
+    capped: np.ndarray | None = None,
 ) -> PreparedFeatures:
     """Arrays of a frame's features; each point set keeps at most cfg.point_set_sample points
-    (evenly spaced indices, deterministic)."""
+    (evenly spaced indices, deterministic). ``capped`` (V,) marks vertical planes whose top
+    the camera sees well below the top of its view: they are not floor-to-ceiling walls, so
+    no wall explains them (they stay clutter)."""
     cfg = cfg or LikelihoodConfig()
     nv = len(vertical)
     v_alpha = np.array([v.alpha for v in vertical], dtype=np.float64)
@@ -111,6 +115,7 @@ def prepare_features(
         np.concatenate(pts) if pts else np.zeros((0, 2)),
         np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64),
         np.asarray(count, dtype=np.int64),
+        None if capped is None else np.asarray(capped, dtype=bool),
     )
 
 
@@ -280,6 +285,8 @@ def explain_prepared(
                 _bounds_ok(lo_s, hi_s, wa, eps).astype(np.int8), wa.first, axis=1
             ).astype(bool)  # (V, W)
             v_explained = has & inside[rows, m] & (best < eps)
+            if pf.v_capped is not None:
+                v_explained &= ~pf.v_capped
             v_error = best
             v_match = np.where(has, wa.ids[m], -1)
         else:

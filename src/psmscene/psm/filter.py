@@ -160,7 +160,10 @@ class HypothesisFilter:
             self._normalise()
 
         # II-G: test
-        prepared = prepare_features(vertical, point_sets, cfg.likelihood)
+        capped = np.array(
+            [f.is_capped(g.cap_margin, cfg.features.max_height) for f in vertical], dtype=bool
+        )
+        prepared = prepare_features(vertical, point_sets, cfg.likelihood, capped)
         has_evidence = bool(vertical or point_sets)
         terms: list[LikelihoodTerms] = []
         if self.hypotheses and has_evidence:
