@@ -108,37 +108,43 @@ class SensorModel:
     ) -> np.ndarray:
         """(H, W) bool: readings the sensor loses."""
         shape = z.shape
-        # grazing incidence
-        angle = np.arccos(np.clip(cos_incidence, 0.0, 1.0))
-        ramp = np.clip((angle - self.grazing_start) / (math.pi / 2 - self.grazing_start), 0, 1)
-        u = ndtr(
-            _unit_blur(rng.standard_normal(shape, dtype=np.float32), self.grazing_correlation_px)
-        )
-        drop = u < ramp * ramp
+        # One uniform field drives the independent per-pixel events, each using a disjoint
+        # slice of [0, 1): shadow second pixel, mixed pixel, speckle seeds (small, big).
+        u = rng.random(shape, dtype=np.float32)
+        # grazing incidence, thresholding a smooth random field (blobs, not salt)
+        drop = np.zeros(shape, bool)
+        graze = np.flatnonzero(cos_incidence.ravel() < math.cos(self.grazing_start))
+        if graze.size:
+            h, w = shape
+            small = rng.standard_normal(((h + 1) // 2, (w + 1) // 2), dtype=np.float32)
+            small = _unit_blur(small, self.grazing_correlation_px / 2)
+            field = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR).ravel()[graze]
+            angle = np.arccos(np.clip(cos_incidence.ravel()[graze], 0.0, 1.0))
+            ramp = (angle - self.grazing_start) / (math.pi / 2 - self.grazing_start)
+            drop.ravel()[graze] = ndtr(field) < np.clip(ramp, 0.0, 1.0) ** 2
         # depth edges: the projector's shadow on the far side, left of a nearer surface
         zz = np.where(z > 0, z, np.float32(1e3))
         jump = np.maximum(np.float32(self.edge_jump_abs), np.float32(self.edge_jump_rel) * zz)
-        right_nearer = np.zeros(shape, bool)
-        right_nearer[:, :-1] = zz[:, 1:] < zz[:, :-1] - jump[:, :-1]
-        drop |= right_nearer
-        second = np.zeros(shape, bool)
-        second[:, :-1] = right_nearer[:, 1:]
-        drop |= second & (rng.random(shape, dtype=np.float32) < self.shadow_second_px)
+        shadow = np.zeros(shape, bool)
+        shadow[:, :-1] = zz[:, 1:] < zz[:, :-1] - jump[:, :-1]
+        drop |= shadow
+        p1 = np.float32(self.shadow_second_px)
+        drop[:, :-1] |= shadow[:, 1:] & (u[:, :-1] < p1)
         # mixed pixels at the other edges (the far pixel of a vertical or rightward jump)
         edge = np.zeros(shape, bool)
         edge[:-1, :] |= zz[1:, :] < zz[:-1, :] - jump[:-1, :]
         edge[1:, :] |= zz[:-1, :] < zz[1:, :] - jump[1:, :]
         edge[:, 1:] |= zz[:, :-1] < zz[:, 1:] - jump[:, 1:]
-        drop |= edge & (rng.random(shape, dtype=np.float32) < self.mixed_pixel_rate)
-        # speckle holes
-        seeds = rng.random(shape, dtype=np.float32) < self.speckle_seeds
-        big = seeds & (rng.random(shape, dtype=np.float32) < self.speckle_big_share)
-        small = (seeds & ~big).astype(np.uint8)
-        holes = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3)))
-        holes |= cv2.dilate(
-            big.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
-        )
-        drop |= holes.astype(bool)
+        p2 = p1 + np.float32(self.mixed_pixel_rate)
+        drop |= edge & (u >= p1) & (u < p2)
+        # speckle holes: seeds grown into 3x3 or 5x5 blobs
+        big_seeds = self.speckle_seeds * self.speckle_big_share
+        p3 = p2 + np.float32(self.speckle_seeds - big_seeds)
+        p4 = p3 + np.float32(big_seeds)
+        small_seeds = ((u >= p2) & (u < p3)).view(np.uint8)
+        large_seeds = ((u >= p3) & (u < p4)).view(np.uint8)
+        holes = cv2.dilate(small_seeds, _KERNEL3) | cv2.dilate(large_seeds, _KERNEL5)
+        drop |= holes.view(bool)
         return drop
 
     # -- colour -----------------------------------------------------------------------------
@@ -159,6 +165,8 @@ class SensorModel:
         return np.clip(img, 0, 255).astype(np.uint8)
 
 
+_KERNEL3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+_KERNEL5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 _GAMMA_STEPS = 4096
 _GAMMA_LUT = np.rint(255.0 * np.linspace(0.0, 1.0, _GAMMA_STEPS) ** (1 / 2.2)).astype(np.int16)
 _BANKS: dict[float, np.ndarray] = {}

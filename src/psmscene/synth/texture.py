@@ -81,6 +81,7 @@ PALETTE = np.array(
     ],
     dtype=np.float32,
 )  # fmt: skip
+PALETTE = np.concatenate([PALETTE, np.zeros((len(PALETTE), 1), np.float32)], axis=1)  # RGBA
 
 LIGHT = np.array([0.35, 0.22, 1.0]) / np.linalg.norm([0.35, 0.22, 1.0])
 AMBIENT = 0.45
@@ -106,24 +107,32 @@ class Shader:
             raise ValueError(f"unknown materials {unknown}; known: {sorted(MATERIALS)}")
         mats = [MATERIALS[n] for n in table.material]
         f32 = np.float32
-        self.color_a = np.array([m.color_a for m in mats], f32)
-        self.color_b = np.array([m.color_b for m in mats], f32)
-        self.wavelength = np.array([m.wavelength for m in mats], f32)
+        # colours are RGBA rows (alpha unused) so rows gather as one 16-byte element
+        self.color_a = np.array([(*m.color_a, 0.0) for m in mats], f32)
+        self.color_b = np.array([(*m.color_b, 0.0) for m in mats], f32)
+        self.mark = np.array([(*m.mark, 0.0) for m in mats], f32)
+        wavelength = np.array([m.wavelength for m in mats], np.float64)
+        aniso = np.array([m.aniso for m in mats], np.float64)
         self.contrast = np.array([m.contrast for m in mats], f32)
-        self.aniso = np.array([m.aniso for m in mats], f32)
         self.pattern = np.array([m.pattern for m in mats], np.int8)
         self.pitch = np.array([m.pitch for m in mats], f32)
-        self.mark = np.array([m.mark for m in mats], f32)
         # per-surface texture offsets (m) and ids so no two surfaces look alike
-        self.offset = rng.uniform(0.0, 40.0, (len(mats), 2)).astype(f32)
+        offset = rng.uniform(0.0, 40.0, (len(mats), 2))
         self.surface_key = rng.integers(0, 256, len(mats)).astype(np.int32)
         # wall segments of one wall share the wall's pattern
         for i in range(len(mats)):
             if table.kind[i] == KIND_WALL:
                 j = int(np.flatnonzero(table.owner == table.owner[i])[0])
-                self.offset[i] = self.offset[j]
+                offset[i] = offset[j]
                 self.surface_key[i] = self.surface_key[j]
-        self.is_wall = table.kind == KIND_WALL
+        self.offset_u = offset[:, 0].astype(f32)
+        self.offset_v = offset[:, 1].astype(f32)
+        # noise lattice coordinates: x = u * scale_u + shift_u, y = v * scale_v + shift_v
+        self.scale_u = (1.0 / (aniso * wavelength)).astype(f32)
+        self.shift_u = (offset[:, 0] / (aniso * wavelength)).astype(f32)
+        self.scale_v = (1.0 / wavelength).astype(f32)
+        self.shift_v = (offset[:, 1] / wavelength).astype(f32)
+        self.wl_metres = (wavelength * np.sqrt(aniso)).astype(f32)  # / footprint = pixels
 
     # -- primitives -------------------------------------------------------------------------
     def _hash(self, i: np.ndarray, j: np.ndarray, k: int | np.ndarray) -> np.ndarray:
@@ -230,7 +239,7 @@ class Shader:
         albedo *= (1.0 - 0.7 * cov)[:, None]
         # skirting board
         skirt = v < 0.09
-        albedo[skirt] = albedo[skirt] * 0.35 + np.float32([0.18, 0.15, 0.12])
+        albedo[skirt] = albedo[skirt] * 0.35 + np.float32([0.18, 0.15, 0.12, 0.0])
 
     def _labels(self, u, v, p, foot, albedo, mark, key):
         cu, cv = np.floor(u / p).astype(np.int32), np.floor(v / p).astype(np.int32)
@@ -271,49 +280,73 @@ class Shader:
         take = np.take
         sid = surface.ravel()
         u, v = sample.u.ravel(), sample.v.ravel()
-        z = np.where(np.isfinite(depth), depth, np.float32(1e3)).ravel()
         cos_inc = np.maximum(sample.cos_incidence.ravel(), np.float32(0.15))
-        # metres per pixel on the surface (worst direction)
-        foot = z * sample.ray_norm.ravel() * np.float32(1.0 / self.fx) / cos_inc
-        an = take(self.aniso, sid)
-        wl = take(self.wavelength, sid)
-        ou, ov = take(self.offset[:, 0], sid), take(self.offset[:, 1], sid)
-        n = self._fbm((u + ou) / (an * wl), (v + ov) / wl, wl * np.sqrt(an) / foot)
-        n = np.clip(np.float32(0.5) + (n - np.float32(0.5)) * take(self.contrast, sid), 0.0, 1.0)
-        ca = np.stack([take(self.color_a[:, c], sid) for c in range(3)], axis=-1)
-        cb = np.stack([take(self.color_b[:, c], sid) for c in range(3)], axis=-1)
-        albedo = ca + (cb - ca) * n[:, None]
+        # metres per pixel on the surface (worst direction); inf where nothing is hit
+        foot = depth.ravel() * sample.ray_norm.ravel()
+        foot *= np.float32(1.0 / self.fx)
+        foot /= cos_inc
+        n = self._fbm(
+            u * take(self.scale_u, sid) + take(self.shift_u, sid),
+            v * take(self.scale_v, sid) + take(self.shift_v, sid),
+            take(self.wl_metres, sid) / foot,
+        )
+        n -= np.float32(0.5)
+        n *= take(self.contrast, sid)
+        n += np.float32(0.5)
+        np.clip(n, 0.0, 1.0, out=n)
+        ca = _rows(self.color_a, sid)
+        cb = _rows(self.color_b, sid)
+        albedo = cb - ca
+        albedo *= n[:, None]
+        albedo += ca
         pat = take(self.pattern, sid)
         counts = np.bincount(pat, minlength=8)
         for code in np.flatnonzero(counts):
             if code == P_NONE:
                 continue
             m = np.flatnonzero(pat == code)
-            ms = sid[m]
-            su, sv, sf = u[m], v[m], foot[m]
-            alb = albedo[m]
-            key = self.surface_key[ms]
-            p = self.pitch[ms]
-            mark = self.mark[ms]
+            ms = take(sid, m)
+            su, sv, sf = take(u, m), take(v, m), take(foot, m)
+            alb = _rows(albedo, m)
+            key = take(self.surface_key, ms)
+            p = take(self.pitch, ms)
+            mark = _rows(self.mark, ms)
+            if code in (P_TILES, P_PLANKS, P_LABELS, P_POSTERS):
+                su += take(self.offset_u, ms)
+            if code in (P_TILES, P_PLANKS, P_LABELS):
+                sv += take(self.offset_v, ms)
             if code == P_TILES:
-                self._tiles(su + ou[m], sv + ov[m], p, sf, alb, mark, key)
+                self._tiles(su, sv, p, sf, alb, mark, key)
             elif code == P_PLANKS:
-                self._planks(su + ou[m], sv + ov[m], p, sf, alb, mark, key)
+                self._planks(su, sv, p, sf, alb, mark, key)
             elif code == P_POSTERS:
-                self._posters(su + ou[m], sv, sf, alb, key)
+                self._posters(su, sv, sf, alb, key)
             elif code == P_CHECKER:
-                self._checker(su, sv, p, sf, alb, ca[m], cb[m])
+                self._checker(su, sv, p, sf, alb, _rows(self.color_a, ms), _rows(self.color_b, ms))
             elif code == P_STRIPES:
                 self._stripes(su, p, sf, alb, mark)
             elif code == P_LABELS:
-                self._labels(su + ou[m], sv + ov[m], p, sf, alb, mark, key)
+                self._labels(su, sv, p, sf, alb, mark, key)
             elif code == P_GRID:
                 self._grid(su, sv, p, sf, alb, mark)
-            albedo[m] = alb
+            albedo.view(_ROW).ravel()[m] = alb.view(_ROW).ravel()
         lx, ly, lz = (np.float32(c) for c in LIGHT)
-        lam = sample.nx.ravel() * lx + sample.ny.ravel() * ly + sample.nz.ravel() * lz
-        light = np.float32(AMBIENT) + np.float32(DIFFUSE) * np.maximum(lam, np.float32(0.0))
-        albedo *= light[:, None]
+        lam = sample.nx.ravel() * lx
+        lam += sample.ny.ravel() * ly
+        lam += sample.nz.ravel() * lz
+        np.maximum(lam, np.float32(0.0), out=lam)
+        lam *= np.float32(DIFFUSE)
+        lam += np.float32(AMBIENT)
+        albedo *= lam[:, None]
         np.clip(albedo, 0.0, 1.0, out=albedo)
         albedo[sid == 0] = 0.5
-        return albedo.reshape(*shape, 3)
+        return albedo.reshape(*shape, 4)[..., :3]
+
+
+_ROW = np.dtype("V16")  # one RGBA float32 row
+
+
+def _rows(table: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``table[index]`` for an (N, 4) float32 table, gathered as 16-byte rows (fast)."""
+    t = np.ascontiguousarray(table)
+    return np.take(t.view(_ROW).ravel(), index).view(np.float32).reshape(-1, 4)
