@@ -213,3 +213,25 @@ def test_clutterness_is_near_the_paper(name: str) -> None:
         labels = synth.frame(sc.world_from_camera(i), i).scene_labels
         shares.append(np.count_nonzero(labels == 2) / np.count_nonzero(labels))
     assert np.mean(shares) == pytest.approx(sc.target_clutterness, abs=0.05)
+
+
+def test_corridor_doorway_shows_ground_and_the_far_wall_comes_into_range() -> None:
+    sc = get_scene("corridor")
+    synth = Synthesizer(sc.world, sc.camera, sc.sensor, 0)
+    far = max((w for w in sc.world.walls if abs(w.alpha) < 0.1), key=lambda w: w.d)  # the end
+    first = synth.frame(sc.world_from_camera(0), 0)
+    last = synth.frame(sc.world_from_camera(sc.frames - 1), sc.frames - 1)
+    assert np.count_nonzero(first.plane_labels == 100 + far.id) == 0
+    assert np.count_nonzero(last.plane_labels == 100 + far.id) > 5000
+    # through the doorway (a gap in the left wall y = 1): ground beyond the wall's line
+    mid = sc.frames * 2 // 5  # the doorway is ahead on the left
+    f = synth.frame(sc.world_from_camera(mid), mid)
+    rows, cols = np.nonzero(f.scene_labels == 1)
+    cam = sc.camera
+    z = f.depth[rows, cols]
+    pts = np.stack([(cols - cam.cx) / cam.fx * z, (rows - cam.cy) / cam.fy * z, z], axis=1)
+    T = sc.world_from_camera(mid)
+    world_y = pts @ T[1, :3] + T[1, 3]
+    left = next(w for w in sc.world.walls if len(w.segments) == 2)
+    side = np.sign(left.d)  # the left wall's line, in the world frame: y ~ d (alpha ~ pi/2)
+    assert np.count_nonzero(side * world_y > abs(left.d) + 0.3) > 500

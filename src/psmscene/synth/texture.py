@@ -100,6 +100,8 @@ class Shader:
         # padded by one row and column so the +1 neighbours need no wrap-around
         self.noise = np.pad(lattice, ((0, 1), (0, 1)), mode="wrap").ravel()
         self.hashes = rng.random(256 * 256, dtype=np.float32)
+        # eight uniform values per integer cell, gathered as one 32-byte row
+        self.cells = rng.random((256 * 256, 8), dtype=np.float32).view(_CELL).ravel()
         self.fx = float(fx)
         names = sorted(set(table.material))
         unknown = [n for n in names if n not in MATERIALS]
@@ -140,6 +142,12 @@ class Shader:
         a = (i + np.int32(67) * k) & 255
         b = (j + np.int32(151) * k + (i >> 8) * 13) & 255
         return self.hashes[(a << 8) | b]
+
+    def _cell(self, i: np.ndarray, j: np.ndarray, k: int | np.ndarray) -> np.ndarray:
+        """(N, 8) uniform [0, 1) values of the integer cells (i, j) in stream k."""
+        a = (i + np.int32(67) * k) & 255
+        b = (j + np.int32(151) * k + (i >> 8) * 13) & 255
+        return np.take(self.cells, (a << 8) | b).view(np.float32).reshape(-1, 8)
 
     def _value_noise(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Smooth value noise in [0, 1] on a 256-periodic integer lattice."""
@@ -208,34 +216,32 @@ class Shader:
     def _posters(self, u, v, foot, albedo, key):
         cell = np.float32(1.7)
         ci = np.floor(u / cell).astype(np.int32)
-        lu0 = u - ci * cell
-        h = [self._hash(ci, key + ci * 0, k) for k in range(7)]
-        width = 0.35 + 0.55 * h[1]
-        height = 0.3 + 0.45 * h[2]
-        x0 = 0.1 + (1.5 - width) * h[3]
-        z0 = 0.22 + 0.5 * h[4]
-        lu, lv = lu0 - x0, v - z0
-        inside = (h[0] < 0.75) & (lu >= 0) & (lu <= width) & (lv >= 0) & (lv <= height)
+        h = self._cell(ci, key, 1)
+        width = 0.35 + 0.55 * h[:, 1]
+        height = 0.3 + 0.45 * h[:, 2]
+        lu = u - ci * cell - (0.1 + (1.5 - width) * h[:, 3])
+        lv = v - (0.22 + 0.5 * h[:, 4])
+        inside = (h[:, 0] < 0.75) & (lu >= 0) & (lu <= width) & (lv >= 0) & (lv <= height)
         if inside.any():
-            nbx = (2 + h[5] * 3).astype(np.int32)
-            nby = (2 + h[6] * 3).astype(np.int32)
+            m = np.flatnonzero(inside)
+            lu, lv, width, height, hm = lu[m], lv[m], width[m], height[m], h[m]
+            nbx = (2 + hm[:, 5] * 3).astype(np.int32)
+            nby = (2 + hm[:, 6] * 3).astype(np.int32)
             bi = np.floor(lu / width * nbx).astype(np.int32)
             bj = np.floor(lv / height * nby).astype(np.int32)
-            pick = (self._hash(ci * 8 + bi, bj + key, 9) * len(PALETTE)).astype(np.int32)
+            pick = (self._hash(ci[m] * 8 + bi, bj + key[m], 9) * len(PALETTE)).astype(np.int32)
             col = PALETTE[np.minimum(pick, len(PALETTE) - 1)]
             border = np.minimum(np.minimum(lu, width - lu), np.minimum(lv, height - lv))
-            bcov = self._line(border, 0.03, foot)[:, None]
+            bcov = self._line(border, 0.03, foot[m])[:, None]
             col = col + (np.float32(0.08) - col) * bcov
-            albedo[inside] = col[inside] * (0.8 + 0.4 * albedo[inside])
+            albedo[m] = col * (0.8 + 0.4 * albedo[m])
         # spots and scuffs
         sc = np.float32(0.3)
         cu, cv = np.floor(u / sc).astype(np.int32), np.floor(v / sc).astype(np.int32)
-        hs = self._hash(cu, cv + key, 11)
-        cx = (cu + 0.2 + 0.6 * self._hash(cu, cv, 12)) * sc
-        cy = (cv + 0.2 + 0.6 * self._hash(cu, cv, 13)) * sc
-        rad = 0.01 + 0.025 * self._hash(cu, cv, 14)
-        dist = np.hypot(u - cx, v - cy)
-        cov = (hs < 0.3) * np.clip(0.5 + (rad - dist) / np.maximum(foot, 1e-4), 0.0, 1.0)
+        hs = self._cell(cu, cv + key, 2)
+        dist = np.hypot(u - (cu + 0.2 + 0.6 * hs[:, 1]) * sc, v - (cv + 0.2 + 0.6 * hs[:, 2]) * sc)
+        rad = 0.01 + 0.025 * hs[:, 3]
+        cov = (hs[:, 0] < 0.3) * np.clip(0.5 + (rad - dist) / np.maximum(foot, 1e-4), 0.0, 1.0)
         albedo *= (1.0 - 0.7 * cov)[:, None]
         # skirting board
         skirt = v < 0.09
@@ -243,16 +249,16 @@ class Shader:
 
     def _labels(self, u, v, p, foot, albedo, mark, key):
         cu, cv = np.floor(u / p).astype(np.int32), np.floor(v / p).astype(np.int32)
-        h0 = self._hash(cu, cv + key, 21)
-        w = (0.25 + 0.55 * self._hash(cu, cv, 22)) * p
-        hh = (0.15 + 0.5 * self._hash(cu, cv, 23)) * p
-        x0 = cu * p + (p - w) * self._hash(cu, cv, 24)
-        y0 = cv * p + (p - hh) * self._hash(cu, cv, 25)
-        inside = (h0 < 0.55) & (u >= x0) & (u <= x0 + w) & (v >= y0) & (v <= y0 + hh)
-        coloured = self._hash(cu, cv, 26) < 0.35
-        pick = (self._hash(cu, cv, 27) * len(PALETTE)).astype(np.int32) % len(PALETTE)
-        col = np.where(coloured[:, None], PALETTE[pick], mark)
-        albedo[inside] = col[inside]
+        h = self._cell(cu, cv + key, 3)
+        w = (0.25 + 0.55 * h[:, 1]) * p
+        hh = (0.15 + 0.5 * h[:, 2]) * p
+        x0 = cu * p + (p - w) * h[:, 3]
+        y0 = cv * p + (p - hh) * h[:, 4]
+        inside = (h[:, 0] < 0.55) & (u >= x0) & (u <= x0 + w) & (v >= y0) & (v <= y0 + hh)
+        m = np.flatnonzero(inside)
+        if m.size:
+            pick = (h[m, 6] * len(PALETTE)).astype(np.int32) % len(PALETTE)
+            albedo[m] = np.where((h[m, 5] < 0.35)[:, None], PALETTE[pick], mark[m])
 
     def _checker(self, u, v, p, foot, albedo, ca, cb):
         par = ((np.floor(u / p) + np.floor(v / p)).astype(np.int32) & 1).astype(np.float32)
@@ -344,6 +350,7 @@ class Shader:
 
 
 _ROW = np.dtype("V16")  # one RGBA float32 row
+_CELL = np.dtype("V32")  # eight float32 cell values
 
 
 def _rows(table: np.ndarray, index: np.ndarray) -> np.ndarray:
