@@ -6,6 +6,29 @@ Quick use::
     seq = cached_scene("corridor")            # rendered once into the cache, then reused
     assert verify_sequence(seq, frames=[0, 10]).ok
 
+or ``psmscene synth --scene corridor --out DIR [--seed N] [--frames N] [--force]``.
+
+Scenes (``scene_names()``): ``corner``, ``lab``, ``corridor``, ``intersection`` (the
+paper's four videos, III) and ``empty_room``. Geometry is fixed by the name; the seed
+changes only the sensor noise and the textures. ``frames`` shorter than the scene's
+default renders a prefix of the same sequence.
+
+A sequence folder is CONTRACT.md sections 1 and 3 (see :mod:`psmscene.synth.writer`) plus
+``gt/mount.json`` ``{"height": m, "pitch": rad (down), "roll": rad}``,
+``gt/world.json`` (walls, clutter parts, ceiling height) and ``gt/synth.json`` (scene,
+seed, frames, rate, render version, measured clutterness and valid-depth share, sensor
+parameters). ``gt/psm.json`` is the interpretation.json schema::
+
+    {"frames": N,
+     "ground": {"normal_camera": [nx, ny, nz], "height": h},
+     "walls": [{"id": k, "alpha": a, "d": d, "observed_pixels": P,
+                "segments": [{"start": [x, y], "start_type": "dihedral",
+                              "end": [x, y], "end_type": "occluding"}, ...]}, ...]}
+
+in the world frame (the first frame's local frame); segments are sorted along the line
+(``geometry.along_line`` grows from start to end); ``observed_pixels`` counts the wall's
+pixels in gt/plane over all frames (0: never seen).
+
 Modules: ``world`` (walls, segments, clutter, mount, robot path), ``scenes`` (the built-in
 scenes), ``render`` (vectorised ray casting), ``texture`` (procedural textures, shading),
 ``sensor`` (Kinect-like depth noise, dropouts, colour noise), ``frame`` (one frame),
