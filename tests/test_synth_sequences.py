@@ -198,3 +198,25 @@ def test_cli_writes_and_refuses_a_non_empty_folder(
         main(["synth", "--scene", "empty_room", "--out", str(out), "--frames", "1", "--force"]) == 0
     )
     assert len(read_tum_list(out / "rgb.txt")) == 1
+
+
+def test_truth_scored_against_itself_is_perfect(tmp_path: Path) -> None:
+    from psmscene.evaluate import score_sequence, sequence_stems
+    from psmscene.io.labels import write_label_png
+
+    seq = write_sequence(spread(get_scene("corner")), tmp_path / "seq").path
+    out = tmp_path / "out"
+    stems = sequence_stems(seq)
+    for stem in stems:
+        for kind in ("plane", "scene"):
+            labels = read_label_png(seq / "gt" / kind / f"{stem}.png").astype(np.int64)
+            labels[labels >= 100] += 7  # other wall ids: the scorer matches them
+            write_label_png(out / "labels" / kind / f"{stem}.png", labels)
+    shutil.copy(seq / "groundtruth.txt", out / "trajectory.txt")
+    m = score_sequence(stems, seq / "gt", out, label_every=1, groundtruth=seq / "groundtruth.txt")
+    assert m.frames_scored == len(stems) == 4
+    assert m.plane_accuracy == 1.0 and m.scene_accuracy == 1.0
+    assert m.ate_rmse == pytest.approx(0.0, abs=1e-6)
+    first = score_sequence(stems, seq / "gt", out, label_every=10)
+    meta = json.loads((seq / "gt/synth.json").read_text())
+    assert first.clutterness == pytest.approx(meta["clutterness"])
