@@ -23,9 +23,19 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--scene", required=True, metavar="NAME", help="one of: " + ", ".join(scene_names())
     )
     p.add_argument("--out", required=True, metavar="DIR", help="sequence folder to write")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise and textures (default 0)")
     p.add_argument(
-        "--frames", type=int, default=None, help="frames to render (default: the scene's)"
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the noise and textures (default 0)",
+    )
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="frames to render (default: the scene's)",
     )
     p.add_argument("--force", action="store_true", help="replace DIR if it is not empty")
     return p
