@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psmscene.camera import pixel_rays
 from psmscene.frames import CameraIntrinsics
 from psmscene.io.labels import CLUTTER, GROUND, wall_label
 from psmscene.synth.world import Box, Cylinder, World
@@ -95,10 +96,8 @@ class Renderer:
     def __init__(self, world: World, camera: CameraIntrinsics) -> None:
         self.world = world
         self.camera = camera
-        cols = np.arange(camera.width, dtype=np.float64)
-        rows = np.arange(camera.height, dtype=np.float64)
-        self.rx = ((cols - camera.cx) / camera.fx).astype(np.float32)[None, :]
-        self.ry = ((rows - camera.cy) / camera.fy).astype(np.float32)[:, None]
+        rx, ry = pixel_rays(camera)  # the pipeline's own rays (camera.backproject)
+        self.rx, self.ry = rx[:1, :], ry[:, :1]  # (1, W) and (H, 1) for broadcasting
         self._build_table()
 
     # -- surface table --------------------------------------------------------------------
@@ -232,20 +231,23 @@ class Renderer:
         t = t.astype(np.float32, copy=False)
         sid = np.where(dz < 0, 1, 2).astype(np.int32)
 
+        def window(rect: tuple[int, int, int, int]) -> tuple[np.ndarray, ...]:
+            """Views of the ray directions, depth and surface buffers inside ``rect``."""
+            r0, r1, c0, c1 = rect
+            return tuple(a[r0:r1, c0:c1] for a in (dx, dy, dz, t, sid))
+
         for s_id, _wid, quad, ca, sa, d, s1, s2 in self.walls:
             rect = self._screen_rect(quad, _QUAD_EDGES, cam_from_world)
             if rect is None:
                 continue
-            r0, r1, c0, c1 = rect
-            ddx, ddy = dx[r0:r1, c0:c1], dy[r0:r1, c0:c1]
+            ddx, ddy, _, tr, sr = window(rect)
             with np.errstate(divide="ignore", invalid="ignore"):
                 tw = (d - ca * ox - sa * oy) / (ca * ddx + sa * ddy)
                 s = (-sa * ox + ca * oy) + tw * (-sa * ddx + ca * ddy)
-            tr = t[r0:r1, c0:c1]
             m = (tw > 0) & (s >= s1) & (s <= s2) & (tw < tr)
             if m.any():
                 tr[m] = tw[m]
-                sid[r0:r1, c0:c1][m] = s_id
+                sr[m] = s_id
         plane_t = t.copy()
         plane_sid = sid.copy()
 
@@ -253,26 +255,22 @@ class Renderer:
             rect = self._screen_rect(part.corners(), _BOX_EDGES, cam_from_world)
             if rect is None:
                 continue
-            if isinstance(part, Box):
-                self._cast_box(part, first, rect, (ox, oy, oz), dx, dy, dz, t, sid)
-            else:
-                self._cast_cylinder(part, first, rect, (ox, oy, oz), dx, dy, dz, t, sid)
+            cast_part = self._cast_box if isinstance(part, Box) else self._cast_cylinder
+            cast_part(part, first, (ox, oy, oz), *window(rect))  # type: ignore[arg-type]
         return Hits(t, sid, plane_t, plane_sid, o, (dx, dy, dz))
 
     @staticmethod
     def _cast_box(
         part: Box,
         first: int,
-        rect: tuple[int, int, int, int],
         o: tuple[float, float, float],
-        dx: np.ndarray,
-        dy: np.ndarray,
-        dz: np.ndarray,
-        t: np.ndarray,
-        sid: np.ndarray,
+        ddx: np.ndarray,
+        ddy: np.ndarray,
+        ddz: np.ndarray,
+        tr: np.ndarray,
+        sr: np.ndarray,
     ) -> None:
-        r0, r1, c0, c1 = rect
-        ddx, ddy, ddz = dx[r0:r1, c0:c1], dy[r0:r1, c0:c1], dz[r0:r1, c0:c1]
+        """Slab test of one oriented box; updates the depth ``tr`` and surface ``sr`` views."""
         c, s = math.cos(part.yaw), math.sin(part.yaw)
         qx, qy = o[0] - part.center[0], o[1] - part.center[1]
         lox, loy = c * qx + s * qy, -s * qx + c * qy
@@ -289,7 +287,6 @@ class Renderer:
             tzn, tzf = np.minimum(a, b), np.maximum(a, b)
         tn = np.maximum(np.maximum(txn, tyn), tzn)
         tf = np.minimum(np.minimum(txf, tyf), tzf)
-        tr = t[r0:r1, c0:c1]
         m = (tn <= tf) & (tn > 0) & (tn < tr)
         if not m.any():
             return
@@ -300,22 +297,20 @@ class Renderer:
             np.where(tnm == tyn[m], np.where(ldy[m] > 0, 2, 3), np.where(ddz[m] > 0, 4, 5)),
         )
         tr[m] = tnm
-        sid[r0:r1, c0:c1][m] = first + face
+        sr[m] = first + face
 
     @staticmethod
     def _cast_cylinder(
         part: Cylinder,
         first: int,
-        rect: tuple[int, int, int, int],
         o: tuple[float, float, float],
-        dx: np.ndarray,
-        dy: np.ndarray,
-        dz: np.ndarray,
-        t: np.ndarray,
-        sid: np.ndarray,
+        ddx: np.ndarray,
+        ddy: np.ndarray,
+        ddz: np.ndarray,
+        tr: np.ndarray,
+        sr: np.ndarray,
     ) -> None:
-        r0, r1, c0, c1 = rect
-        ddx, ddy, ddz = dx[r0:r1, c0:c1], dy[r0:r1, c0:c1], dz[r0:r1, c0:c1]
+        """Side (quadratic) and caps of one vertical cylinder; updates the ``tr``, ``sr`` views."""
         qx, qy = o[0] - part.center[0], o[1] - part.center[1]
         r2 = part.radius * part.radius
         cc = qx * qx + qy * qy - r2
@@ -338,11 +333,10 @@ class Renderer:
                 best = np.where(ok, tc, best)
                 face[ok] = k
         best = best.astype(np.float32)
-        tr = t[r0:r1, c0:c1]
         m = best < tr
         if m.any():
             tr[m] = best[m]
-            sid[r0:r1, c0:c1][m] = first + face[m]
+            sr[m] = first + face[m]
 
 
 @dataclass(slots=True)

@@ -32,7 +32,7 @@ from psmscene.io.labels import read_label_png
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
 from psmscene.synth.sensor import SensorModel
-from psmscene.synth.world import Box, Cylinder, Part, parts_from_json
+from psmscene.synth.world import Box, Cylinder, Mount, Part, parts_from_json
 
 TIE = 1e-5  # relative depth difference under which two surfaces are a tie (corners)
 EXTENT = 1e-5  # m of slack on segment extents (pixel rays grazing a segment end)
@@ -161,10 +161,8 @@ def verify_sequence(path: str | Path, frames: list[int] | None = None) -> TruthR
         problems.append(f"{len(traj)} poses for {len(pairs)} frames")
     problems += _check_walls(psm, world)
 
-    h, pitch, roll = float(mount["height"]), float(mount["pitch"]), float(mount["roll"])
-    n_cam = np.array(
-        [math.sin(roll) * math.cos(pitch), -math.cos(roll) * math.cos(pitch), -math.sin(pitch)]
-    )
+    h = float(mount["height"])
+    n_cam = Mount(h, float(mount["pitch"]), float(mount["roll"])).normal_camera
     if np.abs(np.array(psm["ground"]["normal_camera"]) - n_cam).max() > 1e-9:
         problems.append("gt/psm.json ground normal disagrees with gt/mount.json")
     if abs(psm["ground"]["height"] - h) > 1e-9:
