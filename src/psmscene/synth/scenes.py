@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from psmscene.errors import ConfigError
-from psmscene.frames import CameraIntrinsics
+from psmscene.frames import CameraIntrinsics, world_from_camera
 from psmscene.geometry import Pose2
 from psmscene.synth.sensor import SensorModel
 from psmscene.synth.world import (
@@ -68,7 +68,7 @@ class Scene:
 
     def world_from_camera(self, index: int) -> np.ndarray:
         """4x4 camera-to-world transform of frame ``index``."""
-        return self.pose(index).matrix4() @ self.mount.local_from_camera
+        return world_from_camera(self.mount.ground_plane(), self.pose(index))
 
 
 def _room(x0: float, y0: float, x1: float, y1: float, material: str = "plaster") -> list[Wall]:
