@@ -125,7 +125,7 @@ def corner() -> Scene:
     return _scene(
         "corner",
         "a very cluttered corner of a room, ~1.5 m of travel towards it (paper CORNER)",
-        walls, clutter, start, Mount(0.88, math.radians(18.0), math.radians(1.5)), path,
+        walls, clutter, start, Mount(0.88, math.radians(10.0), math.radians(1.5)), path,
         150, 15.0, 0.35, "carpet_tiles", 2.6,
     )  # fmt: skip
 
@@ -149,7 +149,7 @@ def lab() -> Scene:
     return _scene(
         "lab",
         "tables and chairs along the walls of a room, ~1.5 m of travel (paper LAB)",
-        walls, clutter, start, Mount(0.78, math.radians(14.0), math.radians(0.5)), path,
+        walls, clutter, start, Mount(0.78, math.radians(8.0), math.radians(0.5)), path,
         150, 15.0, 0.208, "planks", 2.7,
     )  # fmt: skip
 

@@ -41,7 +41,7 @@ from psmscene.synth.frame import Synthesizer
 from psmscene.synth.scenes import Scene, get_scene
 
 #: Bump when the rendered data of any scene changes: it names the cache folders.
-RENDER_VERSION = 1
+RENDER_VERSION = 2
 JPEG_QUALITY = 95
 SCORE_EVERY = 10  # CONTRACT.md 3: frames i % 10 == 0 are scored
 
