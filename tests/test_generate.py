@@ -144,3 +144,19 @@ def test_combine_adds_the_far_wall_with_corners() -> None:
         for e in (s.start, s.end)
     )
     assert n_dihedral == 4
+
+
+def test_pillar_faces_are_not_walls() -> None:
+    # a 0.5 m square pillar against the wall y = 2 (its front face at y = 1.5): its faces are
+    # short walls with both ends known, which the model leaves to clutter
+    surfaces = [
+        Surface(np.array([-4.0, 2.0]), np.array([-0.25, 2.0]), 2.5),
+        Surface(np.array([0.25, 2.0]), np.array([4.0, 2.0]), 2.5),
+        Surface(np.array([-0.25, 1.5]), np.array([0.25, 1.5]), 2.5),
+        Surface(np.array([-0.25, 1.5]), np.array([-0.25, 2.0]), 2.5),
+        Surface(np.array([0.25, 1.5]), np.array([0.25, 2.0]), 2.5),
+    ]
+    profile, feats = _frame(surfaces, (0.3, 0.0), math.pi / 2)
+    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    assert any(_has_wall(h, math.pi / 2, 2.0) for h in hyps)
+    assert not any(_has_wall(h, math.pi / 2, 1.5) for h in hyps)

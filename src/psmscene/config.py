@@ -226,6 +226,9 @@ class HypothesisConfig:
     end_probe_step: float = param(0.15, "m", "spacing of the probes that type a wall end")
     end_probes: int = param(3, "", "probes beyond a wall end; most must see past it: occluding")
     extend_gap: float = param(0.3, "m", "a feature this close beyond an indefinite end extends it")
+    min_bounded_wall_length: float = param(
+        1.0, "m", "a wall with both ends known (not indefinite) is at least this long"
+    )
     cap_margin: float = param(
         0.25, "m", "a plane whose top is this far below the top of the view proposes no wall"
     )

@@ -235,9 +235,23 @@ def connect_corners(h: PSMHypothesis, cfg: Config) -> None:
         join_at_corner(a, b, cfg)
 
 
+def is_short_and_bounded(w: Wall, cfg: Config) -> bool:
+    """A wall whose both outer ends are known (dihedral or occluding) and whose extent is
+    shorter than ``min_bounded_wall_length``: a pillar or furniture face, not a wall."""
+    if not w.segments:
+        return True
+    first, last = w.segments[0].start, w.segments[-1].end
+    if EndpointType.INDEFINITE in (first.type, last.type):
+        return False
+    return last.t - first.t < cfg.hypotheses.min_bounded_wall_length
+
+
 def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> bool:
-    """Physically possible (model.validity_problems) and hides nothing the camera observed."""
+    """Physically possible (model.validity_problems), no short bounded walls, and hiding
+    nothing the camera observed."""
     if validity_problems(h, profile.origin, cfg.visibility):
+        return False
+    if any(is_short_and_bounded(w, cfg) for w in h.walls):
         return False
     for w in h.walls:
         for s in w.segments:
@@ -343,7 +357,8 @@ def combine(
 def repair_violations(
     h: PSMHypothesis, profile: FreeSpaceProfile, ids: IdSource, frame_index: int, cfg: Config
 ) -> PSMHypothesis | None:
-    """If the camera sees through walls of ``h``, the repaired child; else None.
+    """If the camera sees through walls of ``h`` (or a wall turned out short and bounded),
+    the repaired child; else None.
 
     A violated interval of a segment becomes an opening (the segment is split, the new ends
     occluding); at a segment's end it shortens the segment; if it covers more than
@@ -385,6 +400,10 @@ def repair_violations(
                 pieces = next_pieces
             new_segments.extend(pieces)
         w.segments = new_segments
+    for w in child.walls:
+        if w.segments and is_short_and_bounded(w, cfg):
+            w.segments = []
+            changed = True
     if not changed:
         return None
     child.walls = [w for w in child.walls if w.segments]
