@@ -46,7 +46,9 @@ def main() -> None:
         for s, seg in zip(w.segments, w.endpoints_xy(), strict=True):
             ax.plot(seg[:, 0], seg[:, 1], color="#1f4fd0", lw=2)
             for e, p in ((s.start, seg[0]), (s.end, seg[1])):
-                ax.scatter([p[0]], [p[1]], s=30, c=ENDPOINT_COLOURS[e.type], edgecolors="k", zorder=5)
+                ax.scatter(
+                    [p[0]], [p[1]], s=30, c=ENDPOINT_COLOURS[e.type], edgecolors="k", zorder=5
+                )
         ax.annotate(str(w.id), w.endpoints_xy().reshape(-1, 2).mean(axis=0), color="#1f4fd0")
     est = out / "trajectory.txt"
     if est.exists():

@@ -156,7 +156,7 @@ def test_pillar_faces_are_not_walls() -> None:
         Surface(np.array([-0.25, 1.5]), np.array([-0.25, 2.0]), 2.5),
         Surface(np.array([0.25, 1.5]), np.array([0.25, 2.0]), 2.5),
     ]
-    profile, feats = _frame(surfaces, (0.3, 0.0), math.pi / 2)
+    profile, feats = _frame(surfaces, (0.1, 0.0), math.pi / 2)
     hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
     assert any(_has_wall(h, math.pi / 2, 2.0) for h in hyps)
     assert not any(_has_wall(h, math.pi / 2, 1.5) for h in hyps)

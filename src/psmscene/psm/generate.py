@@ -129,27 +129,29 @@ def end_type(
     alpha: float, d: float, t_end: float, outward: float, profile: FreeSpaceProfile, cfg: Config
 ) -> EndpointType:
     """Type of a wall end seen in this frame: *occluding* if the camera sees past it (points
-    observed behind the wall's line just beyond the end), else *indefinite* (out of view,
-    hidden by something nearer, or nothing observed there)."""
+    observed behind the wall's line just beyond the end, at most of the probes in view that
+    have observations), else *indefinite* (out of view, hidden by something nearer, or
+    nothing observed there)."""
     g = cfg.hypotheses
-    seen_past = 0
-    probes = [g.end_probe_step * (k + 1) for k in range(g.end_probes)]
-    for dist in probes:
-        t = t_end + outward * dist
-        p = point_on_line(alpha, d, t)
+    fs = cfg.freespace
+    seen_past = informative = 0
+    for k in range(g.end_probes):
+        p = point_on_line(alpha, d, t_end + outward * g.end_probe_step * (k + 1))
         rel = p - profile.origin
         b = profile.bin_of(np.array([math.atan2(rel[1], rel[0])]))
-        if b[0] < 0:
-            return EndpointType.INDEFINITE
+        if b[0] < 0 or profile.total[b[0]] == 0:
+            continue  # out of view, or nothing observed along this ray
+        informative += 1
         r = float(np.hypot(rel[0], rel[1]))
         ray = rel / max(r, 1e-9)
-        inc = max(abs(float(ray @ line_normal(alpha))), cfg.freespace.min_incidence_cos)
-        margin = (cfg.freespace.margin + cfg.freespace.margin_per_m2 * r * r) / inc
+        inc = max(abs(float(ray @ line_normal(alpha))), fs.min_incidence_cos)
+        margin = (fs.margin + fs.margin_per_m2 * r * r) / inc
         behind = int(profile.count_beyond(b, np.array([r + margin]))[0])
-        total = int(profile.total[b[0]])
-        if behind >= cfg.freespace.min_points and behind >= cfg.freespace.min_share * max(total, 1):
+        if behind >= fs.min_points and behind >= fs.min_share * int(profile.total[b[0]]):
             seen_past += 1
-    return EndpointType.OCCLUDING if seen_past * 2 > len(probes) else EndpointType.INDEFINITE
+    if seen_past and seen_past * 2 > informative:
+        return EndpointType.OCCLUDING
+    return EndpointType.INDEFINITE
 
 
 def wall_from_candidate(
