@@ -74,11 +74,11 @@ def point_on_line(alpha: float, d: float, t: float | np.ndarray) -> np.ndarray:
 
 def intersect_lines(a1: float, d1: float, a2: float, d2: float) -> np.ndarray | None:
     """Intersection point of two map lines, or None if they are (nearly) parallel."""
-    m = np.array([[math.cos(a1), math.sin(a1)], [math.cos(a2), math.sin(a2)]])
-    det = float(np.linalg.det(m))
+    c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
+    det = c1 * s2 - s1 * c2
     if abs(det) < 1e-9:
         return None
-    return np.linalg.solve(m, np.array([d1, d2]))
+    return np.array([(d1 * s2 - s1 * d2) / det, (c1 * d2 - d1 * c2) / det])
 
 
 def transform_line(alpha: float, d: float, pose: Pose2) -> tuple[float, float]:
