@@ -160,3 +160,17 @@ def test_pillar_faces_are_not_walls() -> None:
     hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
     assert any(_has_wall(h, math.pi / 2, 2.0) for h in hyps)
     assert not any(_has_wall(h, math.pi / 2, 1.5) for h in hyps)
+
+
+def test_wardrobe_in_front_of_a_wall_is_not_a_wall() -> None:
+    # a tall (2 m) wardrobe 0.4 m in front of the wall y = 2.5: its front can't be told from a
+    # wall by what is seen above it, but a wall standing 0.4 m in front of another is furniture
+    surfaces = [
+        Surface(np.array([-4.0, 2.5]), np.array([4.0, 2.5]), 2.5),
+        Surface(np.array([-1.5, 2.1]), np.array([-0.3, 2.1]), 2.4),
+    ]
+    profile, feats = _frame(surfaces, (0.0, 0.0), math.pi / 2)
+    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    both = [h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)]
+    assert not both
+    assert any(_has_wall(h, math.pi / 2, 2.5) for h in hyps)

@@ -229,6 +229,10 @@ class HypothesisConfig:
     min_bounded_wall_length: float = param(
         1.0, "m", "a wall with both ends known (not indefinite) is at least this long"
     )
+    min_wall_separation: float = param(
+        0.8, "m", "parallel walls one behind the other are at least this far apart"
+    )
+    stack_min_overlap: float = param(0.2, "m", "over at least this much of their length")
     cap_margin: float = param(
         0.25, "m", "a plane whose top is this far below the top of the view proposes no wall"
     )

@@ -248,12 +248,47 @@ def is_short_and_bounded(w: Wall, cfg: Config) -> bool:
     return last.t - first.t < cfg.hypotheses.min_bounded_wall_length
 
 
+def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[int]:
+    """Ids of walls standing close in front of a parallel wall of ``h`` (as seen from the
+    camera) over an overlapping stretch: two walls that near, one behind the other, are not
+    architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe)."""
+    g = cfg.hypotheses
+    out: list[int] = []
+    cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
+    for a, b in itertools.combinations(h.walls, 2):
+        if (
+            angle_difference(a.alpha, b.alpha) > g.candidate_angle
+            or not a.segments
+            or not b.segments
+        ):
+            continue
+        sa = float(signed_distance(a.alpha, a.d, cam)[0])
+        # b's extent on a's line, and b's offset from a's line (on the camera's side > 0)
+        ends_b = b.point(np.array(b.extent))
+        off = signed_distance(a.alpha, a.d, ends_b) * math.copysign(1.0, sa)
+        if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
+            continue
+        tb = along_line(a.alpha, a.d, ends_b)
+        lo, hi = a.extent
+        overlap = min(hi, float(tb.max())) - max(lo, float(tb.min()))
+        sep = float(np.mean(off))
+        if overlap < g.stack_min_overlap or abs(sep) >= g.min_wall_separation:
+            continue
+        if sep > 0 and sep < abs(sa):  # b between the camera and a
+            out.append(b.id)
+        elif sep < 0:  # a between the camera and b
+            out.append(a.id)
+    return out
+
+
 def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> bool:
     """Physically possible (model.validity_problems), no short bounded walls, and hiding
     nothing the camera observed."""
     if validity_problems(h, profile.origin, cfg.visibility):
         return False
     if any(is_short_and_bounded(w, cfg) for w in h.walls):
+        return False
+    if stacked_walls(h, profile.origin, cfg):
         return False
     for w in h.walls:
         for s in w.segments:
@@ -402,8 +437,9 @@ def repair_violations(
                 pieces = next_pieces
             new_segments.extend(pieces)
         w.segments = new_segments
+    stacked = set(stacked_walls(child, profile.origin, cfg))
     for w in child.walls:
-        if w.segments and is_short_and_bounded(w, cfg):
+        if w.segments and (is_short_and_bounded(w, cfg) or w.id in stacked):
             w.segments = []
             changed = True
     if not changed:
