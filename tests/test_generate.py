@@ -174,3 +174,17 @@ def test_wardrobe_in_front_of_a_wall_is_not_a_wall() -> None:
     both = [h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)]
     assert not both
     assert any(_has_wall(h, math.pi / 2, 2.5) for h in hyps)
+
+
+def test_wardrobe_beside_a_wall_end_is_not_a_wall() -> None:
+    # the wall y = 2.5 is hidden behind the wardrobe from x = -0.3 on: its end there is
+    # indefinite, so it may continue behind the wardrobe, which then stands in front of it
+    surfaces = [
+        Surface(np.array([-4.0, 2.5]), np.array([4.0, 2.5]), 2.5),
+        Surface(np.array([-0.3, 2.1]), np.array([1.5, 2.1]), 2.4),
+    ]
+    profile, feats = _frame(surfaces, (0.0, 0.0), math.pi / 2)
+    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    assert not [
+        h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)
+    ]

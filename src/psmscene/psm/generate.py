@@ -268,9 +268,22 @@ def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[
         off = signed_distance(a.alpha, a.d, ends_b) * math.copysign(1.0, sa)
         if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
             continue
+        # extents, open where an end is indefinite (the wall may go on behind clutter)
         tb = along_line(a.alpha, a.d, ends_b)
+        b_lo_open, b_hi_open = (
+            b.segments[0].start.type is EndpointType.INDEFINITE,
+            b.segments[-1].end.type is EndpointType.INDEFINITE,
+        )
+        if tb[0] > tb[1]:  # b runs the other way along a's line
+            b_lo_open, b_hi_open = b_hi_open, b_lo_open
+        b_lo = -math.inf if b_lo_open else float(tb.min())
+        b_hi = math.inf if b_hi_open else float(tb.max())
         lo, hi = a.extent
-        overlap = min(hi, float(tb.max())) - max(lo, float(tb.min()))
+        if a.segments[0].start.type is EndpointType.INDEFINITE:
+            lo = -math.inf
+        if a.segments[-1].end.type is EndpointType.INDEFINITE:
+            hi = math.inf
+        overlap = min(hi, b_hi) - max(lo, b_lo)
         sep = float(np.mean(off))
         if overlap < g.stack_min_overlap or abs(sep) >= g.min_wall_separation:
             continue
