@@ -80,13 +80,51 @@ class FeatureConfig:
     min_height: float = param(0.05, "m", "points below this height belong to the ground")
     map_cell: float = param(0.03, "m", "cell size of the ground-plane map fed to J-linkage")
     min_cell_points: int = param(3, "", "map cells with fewer points are ignored")
-    line_inlier_distance: float = param(0.04, "m", "J-linkage inlier threshold")
-    jlinkage_samples: int = param(400, "", "minimal sets sampled by J-linkage")
+    line_inlier_distance: float = param(
+        0.04, "m", "J-linkage inlier threshold (point-to-line distance) at the camera"
+    )
+    line_inlier_distance_per_m2: float = param(
+        0.003, "m/m^2", "extra inlier tolerance per squared range from the camera (depth noise)"
+    )
+    jlinkage_samples: int = param(400, "", "minimal sets sampled by J-linkage", "II-D [13]")
     jlinkage_neighbour_scale: float = param(
-        0.5, "m", "scale of the locality bias when sampling point pairs"
+        0.5, "m", "scale of the locality bias when sampling point pairs", "II-D [13]"
+    )
+    jlinkage_sample_weight_power: float = param(
+        1.0, "", "pair points are drawn with probability ~ cell weight ** power"
+    )
+    jlinkage_link_radius: float = param(
+        0.1, "m", "J-linkage merges clusters only across cells this close (inf: any pair)"
+    )
+    jlinkage_merge_rms_ratio: float = param(
+        0.5, "", "merge J-linkage clusters whose union RMS <= ratio * inlier distance (0: off)"
+    )
+    jlinkage_merge_min_points: int = param(
+        3, "cells", "clusters with fewer cells take no part in that merge"
+    )
+    jlinkage_reassign: bool = param(
+        True, "", "reassign cells to the nearest kept line and refit before splitting"
+    )
+    jlinkage_seed: int = param(0, "", "seed of the J-linkage sampler (results are reproducible)")
+    min_line_inliers: int = param(8, "cells", "fewer cells: not a line, not a segment")
+    min_line_weight: float = param(
+        200.0, "points", "less weight (working-grid points in its cells): not a segment"
     )
     min_segment_length: float = param(0.3, "m", "shorter line segments are not features")
     max_segment_gap: float = param(0.25, "m", "a line is split into segments at larger gaps")
+    line_flank_width: float = param(
+        0.08, "m", "width of the bands beside a segment checked for free space"
+    )
+    line_max_flank_ratio: float = param(
+        0.3, "", "lighter side band weight / segment weight above this: clutter, not a segment"
+    )
+    line_max_rms_ratio: float = param(
+        0.4, "", "segment RMS residual / inlier distance above this: a band cut from a blob"
+    )
+    line_ransac_iterations: int = param(
+        200, "", "sequential-RANSAC baseline: hypotheses per line found"
+    )
+    line_ransac_max_lines: int = param(20, "", "sequential-RANSAC baseline: at most this many")
     cluster_distance: float = param(0.06, "m", "Euclidean clustering distance")
     min_point_set_points: int = param(
         100, "px (full res)", "clusters of more points form point-set features", "II-D"
