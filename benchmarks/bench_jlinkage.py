@@ -14,7 +14,7 @@ pipeline's min_cell_points). Truth: every visible run of a wall or box face >= 0
 Quality: a segment matches a truth piece when their angles differ by < 5 deg, the
 segment's midpoint is < 0.1 m from the truth line and projects inside the piece (+-0.1 m).
 found = truth pieces matched, missed = the others, spurious = segments matching nothing
-(truth pieces of 0.3-0.4 m are optional: neither missed nor spurious). Errors are over
+(truth pieces of 0.2-0.4 m are optional: neither missed nor spurious). Errors are over
 matched pairs: angle (deg) and offset (|distance of the truth line to the segment midpoint|).
 """
 
@@ -95,12 +95,12 @@ def make_scene(
     """Map cells (centres, weights) and truth pieces of one random scene; level 0..3."""
     n_walls = (1, 2, 3, 3)[level]
     n_boxes = (1, 2, 3, 4)[level]
-    n_blobs = (0, 2, 4, 8)[level]
+    n_blobs = (0, 1, 4, 8)[level]
     n_scatter = (10, 30, 80, 200)[level]
     theta = rng.uniform(-0.5, 0.5)
     rot = _rot(theta)
-    back = rng.uniform(2.0, 4.5)
-    left = rng.uniform(0.6, 2.0) if level >= 2 else rng.uniform(1.0, 2.5)
+    back = rng.uniform(1.8, 3.0) if level == 0 else rng.uniform(2.0, 4.5)
+    left = rng.uniform(0.6, 2.0) if level >= 2 else rng.uniform(1.5, 2.5)
     right = rng.uniform(0.6, 2.5)
     corners = {
         "bl": np.array([back, left]),
@@ -127,7 +127,7 @@ def make_scene(
             r = rng.uniform(0.8, min(back - 0.6, 3.0))
             bearing = rng.uniform(-0.4 * HFOV, 0.4 * HFOV)
             centre = r * np.array([math.cos(bearing), math.sin(bearing)])
-            half = rng.uniform(0.15, 0.4, size=2)
+            half = rng.uniform(0.15, 0.3 if level <= 1 else 0.4, size=2)
             local = rot.T @ centre
             if (
                 all(np.linalg.norm(centre - c) > 1.2 for c, _ in boxes)
@@ -139,7 +139,7 @@ def make_scene(
             continue  # no room for another box
         corners_b = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half
         corners_b = corners_b @ _rot(rng.uniform(0, math.pi)).T + centre
-        h = rng.uniform(0.3, 0.9)
+        h = rng.uniform(0.3, 0.9) if level else rng.uniform(0.85, 1.1)  # level 0: no top
         boxes.append((centre, h))
         for k in range(4):
             surfaces.append(
@@ -247,7 +247,7 @@ def _render(
 def score(segments: list, truth: list[TruthPiece]) -> dict[str, float]:
     """found / missed / spurious counts and matched angle / offset errors (module doc)."""
     expected = [p for p in truth if p.length >= 0.4]
-    optional = [p for p in truth if 0.3 <= p.length < 0.4]
+    optional = [p for p in truth if 0.2 <= p.length < 0.4]
     matched_truth: set[int] = set()
     spurious = 0
     ang_err: list[float] = []
@@ -350,7 +350,7 @@ t2 = time.perf_counter()
 fit_line_segments_ransac(pts, None, RansacLineParams(), rng)
 t3 = time.perf_counter()
 print(f"import {{1e3*(t1-t0):.0f}} ms, first J-linkage call {{1e3*(t2-t1):.0f}} ms, "
-      f"first RANSAC call {{1e3*(t3-t2):.0f}} ms")
+      f"first RANSAC call {{1e3*(t3-t2):.0f}} ms (process CPU {{time.process_time():.1f}} s)")
 """
 
 

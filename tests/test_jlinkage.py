@@ -88,7 +88,8 @@ def test_l_corner_two_walls_corner_cells_assigned_no_third_line() -> None:
     assert len(result.segments) == 2
     assert any(matches(s, (0, 2), (2, 2)) for s in result.segments)
     assert any(matches(s, (2, 2), (2, 0)) for s in result.segments)
-    corner = np.linalg.norm(pts - [2, 2], axis=1) < 0.05
+    # the corner's cells (not the stray 1-2 point cells of the noise tail: end_trim_ratio)
+    corner = (np.linalg.norm(pts - [2, 2], axis=1) < 0.05) & (w >= 0.1 * np.median(w))
     assert corner.sum() >= 3
     assert np.all(result.labels[corner] >= 0)
     for seg in result.segments:  # each wall reaches the corner (less the other's inlier band)

@@ -43,7 +43,8 @@ def test_l_corner_and_parallel_lines() -> None:
     assert len(result.segments) == 2
     for ends in [((0, 2), (2, 2)), ((2, 2), (2, 0))]:
         assert any(matches(s, *ends) for s in result.segments)
-    assert np.all(result.labels[np.linalg.norm(pts - [2, 2], axis=1) < 0.05] >= 0)
+    corner = (np.linalg.norm(pts - [2, 2], axis=1) < 0.05) & (w >= 0.1 * np.median(w))
+    assert np.all(result.labels[corner] >= 0)
     pts, w = cells(np.vstack([wall((0, 1.0), (2, 1.0), rng), wall((0, 1.3), (2, 1.3), rng)]))
     result = fit(pts, w)
     assert len(result.segments) == 2
@@ -106,9 +107,10 @@ def test_sequential_removal_cuts_a_face_that_crosses_the_wall_line() -> None:
         on_face = pts[:, 0] > 3.2
         rs = fit(pts, w, seed=seed)
         jl = fit_line_segments(pts, w, JLinkageParams(), np.random.default_rng(seed))
-        assert len(np.unique(jl.labels[on_face])) == 1 and jl.labels[on_face][0] >= 0
+        solid = on_face & (w >= 0.1 * np.median(w[on_face]))  # not the 1-2 point tail cells
+        assert len(np.unique(jl.labels[solid])) == 1 and jl.labels[solid][0] >= 0
         assert len(jl.segments) == 2
-        assert len(np.unique(rs.labels[on_face])) > 1  # some face cells lost or split off
+        assert len(np.unique(rs.labels[solid])) > 1  # some face cells lost or split off
 
 
 def test_more_spurious_segments_on_clutter_blobs_than_jlinkage() -> None:

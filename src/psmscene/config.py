@@ -121,6 +121,9 @@ class FeatureConfig:
     line_max_rms_ratio: float = param(
         0.4, "", "segment RMS residual / inlier distance above this: a band cut from a blob"
     )
+    line_end_trim_ratio: float = param(
+        0.05, "", "cells lighter than this x a line's median cell neither extend nor join segments"
+    )
     line_ransac_iterations: int = param(
         200, "", "sequential-RANSAC baseline: hypotheses per line found"
     )

@@ -42,7 +42,11 @@ with the additions marked (+), each of which can be switched off:
    are refitted. The heaviest-first order keeps a spurious line from taking the heavy cells
    of a real one where they cross.
 7. **Segments.** A line's points are sorted along it and split where consecutive points are
-   more than ``max_segment_gap`` apart. Each piece is refitted (weighted TLS); its end points
+   more than ``max_segment_gap`` apart. (+) Only cells of at least ``end_trim_ratio`` times
+   the line's weighted median cell weight count here: lighter cells (a horizontal box top,
+   a flat clutter blob, stray points) join a segment inside its extent but neither extend it
+   nor bridge a gap; beyond its ends they are left out. Each piece is refitted (weighted
+   TLS); its end points
    are the projections of its extreme points. A piece is dropped when shorter than
    ``min_segment_length``, with fewer than ``min_line_inliers`` points, less weight than
    ``min_line_weight``, or (+) when it looks like a band cut out of a 2-D clutter blob
@@ -91,6 +95,7 @@ class JLinkageParams:
     min_segment_length: float = 0.3  # m
     max_segment_gap: float = 0.25  # m: split a line's points at larger gaps
     max_rms_ratio: float = 0.4  # segment RMS / RMS inlier distance above this: dropped (inf off)
+    end_trim_ratio: float = 0.05  # cells lighter than this x the line's median cell: no bridge
     flank_width: float = 0.08  # m: width of the bands beside a segment in the flank test
     max_flank_ratio: float = 0.3  # lighter flank / segment weight above this: dropped (inf off)
     link_radius: float = 0.1  # m: clusters merge only across points this close (inf: paper)
@@ -112,6 +117,7 @@ class JLinkageParams:
             "flank_width": self.flank_width >= 0,
             "max_flank_ratio": self.max_flank_ratio >= 0,
             "max_rms_ratio": self.max_rms_ratio > 0,
+            "end_trim_ratio": 0 <= self.end_trim_ratio <= 1,
             "link_radius": self.link_radius > 0,
             "merge_rms_ratio": self.merge_rms_ratio >= 0,
             "merge_min_points": self.merge_min_points >= 2,
@@ -137,6 +143,7 @@ class JLinkageParams:
             flank_width=f.line_flank_width,
             max_flank_ratio=f.line_max_flank_ratio,
             max_rms_ratio=f.line_max_rms_ratio,
+            end_trim_ratio=f.line_end_trim_ratio,
             link_radius=f.jlinkage_link_radius,
             merge_rms_ratio=f.jlinkage_merge_rms_ratio,
             merge_min_points=f.jlinkage_merge_min_points,
@@ -202,7 +209,7 @@ def _popcount(typingctx, x):  # type: ignore[no-untyped-def]
     return sig, codegen
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _splitmix(state: np.ndarray) -> float:
     """Next uniform double in [0, 1) of a splitmix64 stream kept in ``state[0]``."""
     state[0] += np.uint64(0x9E3779B97F4A7C15)
@@ -213,7 +220,7 @@ def _splitmix(state: np.ndarray) -> float:
     return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _pick(cum: np.ndarray, target: float) -> int:
     """Smallest j with cum[j] > target (cum non-decreasing)."""
     lo = 0
@@ -373,7 +380,7 @@ def unique_rows(bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(uniq), inverse.reshape(-1)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _jaccard(bits: np.ndarray, counts: np.ndarray, a: int, b: int) -> float:
     inter = 0
     for w in range(bits.shape[1]):
@@ -511,12 +518,16 @@ def _radius_pairs(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
     key = np.empty(n, dtype=np.int64)
     for i in range(n):
         key[i] = (int((pts[i, 0] - x0) / side) + 1) * ny + int((pts[i, 1] - y0) / side) + 1
-    order = np.argsort(key, kind="mergesort")
     first = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(n):
         first[key[i] + 1] += 1
     for b in range(nx * ny):
         first[b + 1] += first[b]
+    order = np.empty(n, dtype=np.int64)  # counting sort by bucket, stable
+    fill = first[:-1].copy()
+    for i in range(n):
+        order[fill[key[i]]] = i
+        fill[key[i]] += 1
     bound = 0
     for i in range(n):
         for dx in range(-1, 2):
@@ -544,7 +555,7 @@ def _radius_pairs(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
     return out_i[:m].copy(), out_j[:m].copy()
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _find(parent: np.ndarray, r: int) -> int:
     root = r
     while parent[root] != root:
@@ -597,7 +608,7 @@ def _rescan(
 _BLOCK = 32  # block size of the two-level minimum over clusters
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _block_update(low: np.ndarray, bmin: np.ndarray, r: int) -> None:
     """Recompute the minimum of the block holding r."""
     b = r // _BLOCK
@@ -610,7 +621,7 @@ def _block_update(low: np.ndarray, bmin: np.ndarray, r: int) -> None:
     bmin[b] = v
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _argmin_blocks(low: np.ndarray, bmin: np.ndarray) -> int:
     """Index of the smallest ``low`` (first one on ties) from the block minima."""
     bb = 0
@@ -751,7 +762,7 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
     return out
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _union_cost(m: np.ndarray, a: int, b: int) -> float:
     """Weighted mean squared TLS residual of the union of clusters a and b over their mean
     squared inlier distance. Rows of m: (sw, swx, swy, swxx, swxy, swyy, sw thr^2)."""
@@ -962,6 +973,23 @@ def along(pts: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     return -pts[:, :1] * np.sin(alpha)[None, :] + pts[:, 1:] * np.cos(alpha)[None, :]
 
 
+def _weighted_median(values: np.ndarray, groups: np.ndarray, n: int) -> np.ndarray:
+    """Per group 0..n-1, the value below which half of the group's total value lies
+    (the weighted median of the values, each weighted by itself); 0 for an empty group."""
+    order = np.lexsort((values, groups))
+    v, g = values[order], groups[order]
+    total = np.bincount(g, v, minlength=n)
+    cum = np.cumsum(v)
+    before = np.concatenate([[0.0], np.cumsum(total)[:-1]])
+    reached = cum - before[g] >= 0.5 * total[g]
+    out = np.zeros(n)
+    idx = np.flatnonzero(reached)
+    first = np.full(n, -1)
+    first[g[idx[::-1]]] = idx[::-1]  # the first index that reached half, per group
+    out[first >= 0] = v[first[first >= 0]]
+    return out
+
+
 def split_segments(
     pts: np.ndarray,
     w: np.ndarray,
@@ -977,6 +1005,7 @@ def split_segments(
     flank_width: float,
     max_flank_ratio: float,
     max_rms_ratio: float,
+    end_trim_ratio: float,
 ) -> LineFit:
     """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
 
@@ -990,9 +1019,24 @@ def split_segments(
     t = -pts[members, 0] * np.sin(alpha[lab]) + pts[members, 1] * np.cos(alpha[lab])
     order = np.lexsort((t, lab))
     members, lab, t = members[order], lab[order], t[order]
+    # solid points: weight >= end_trim_ratio * the line's weighted median cell weight; runs of
+    # solid points are split at gaps, the light points inside a run's extent join it
+    solid = w[members] >= end_trim_ratio * _weighted_median(w[members], lab, alpha.size)[lab]
+    sidx = np.flatnonzero(solid)
+    if sidx.size == 0:
+        return LineFit.empty(n)
+    brk = np.ones(sidx.size, dtype=bool)
+    brk[1:] = (lab[sidx[1:]] != lab[sidx[:-1]]) | (np.diff(t[sidx]) > max_gap)
+    run = np.cumsum(brk) - 1
+    pos = np.arange(members.size)
+    prev = np.searchsorted(sidx, pos, side="right") - 1
+    nxt = np.searchsorted(sidx, pos, side="left")
+    inside = (prev >= 0) & (nxt < sidx.size)
+    inside[inside] = run[prev[inside]] == run[nxt[inside]]
+    members, lab, t = members[inside], lab[inside], t[inside]
+    seg_of = run[prev[inside]]
     brk = np.ones(members.size, dtype=bool)
-    brk[1:] = (lab[1:] != lab[:-1]) | (np.diff(t) > max_gap)
-    seg_of = np.cumsum(brk) - 1
+    brk[1:] = seg_of[1:] != seg_of[:-1]
     n_seg = int(seg_of[-1]) + 1
     seg_labels = np.full(n, -1, dtype=np.int64)
     seg_labels[members] = seg_of
@@ -1142,6 +1186,7 @@ def fit_line_segments(
         flank_width=params.flank_width,
         max_flank_ratio=params.max_flank_ratio,
         max_rms_ratio=params.max_rms_ratio,
+        end_trim_ratio=params.end_trim_ratio,
     )
 
 

@@ -52,6 +52,7 @@ class RansacLineParams:
     min_segment_length: float = 0.3  # m
     max_segment_gap: float = 0.25  # m
     max_rms_ratio: float = 0.4
+    end_trim_ratio: float = 0.05
     flank_width: float = 0.08  # m
     max_flank_ratio: float = 0.3
 
@@ -73,6 +74,7 @@ class RansacLineParams:
             "flank_width": self.flank_width,
             "max_flank_ratio": self.max_flank_ratio,
             "max_rms_ratio": self.max_rms_ratio,
+            "end_trim_ratio": self.end_trim_ratio,
         }
 
     @staticmethod
@@ -103,6 +105,7 @@ class RansacLineParams:
             flank_width=params.flank_width,
             max_flank_ratio=params.max_flank_ratio,
             max_rms_ratio=params.max_rms_ratio,
+            end_trim_ratio=params.end_trim_ratio,
         )
 
 
@@ -209,4 +212,5 @@ def fit_line_segments_ransac(
         flank_width=params.flank_width,
         max_flank_ratio=params.max_flank_ratio,
         max_rms_ratio=params.max_rms_ratio,
+        end_trim_ratio=params.end_trim_ratio,
     )
