@@ -301,47 +301,48 @@ def _pair_lines(pts: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.nd
     return lines
 
 
-@nb.njit(cache=True)
-def _support(
+@nb.njit(cache=True, fastmath=True)
+def _preferences(
     pts: np.ndarray, w: np.ndarray, thr: np.ndarray, lines: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Inlier count and inlier weight of each line."""
-    m = lines.shape[0]
-    n = pts.shape[0]
-    count = np.zeros(m, dtype=np.int64)
-    weight = np.zeros(m)
-    for k in range(m):
-        nx = lines[k, 0]
-        ny = lines[k, 1]
-        d = lines[k, 2]
-        c = 0
-        s = 0.0
-        for p in range(n):
-            if abs(nx * pts[p, 0] + ny * pts[p, 1] - d) <= thr[p]:
-                c += 1
-                s += w[p]
-        count[k] = c
-        weight[k] = s
-    return count, weight
-
-
-@nb.njit(cache=True)
-def _preference_bits(pts: np.ndarray, thr: np.ndarray, lines: np.ndarray) -> np.ndarray:
-    """(N, W) uint64 packed preference sets: bit m of row i = point i is an inlier of line m."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Packed preference sets (N, ceil(M/64)) uint64 -- bit m of row i: point i is an inlier
+    of line m -- and each line's inlier count and inlier weight."""
     n = pts.shape[0]
     m = lines.shape[0]
     words = max((m + 63) // 64, 1)
-    bits = np.zeros((n, words), dtype=np.uint64)
+    xs = np.ascontiguousarray(pts[:, 0])
+    ys = np.ascontiguousarray(pts[:, 1])
+    bits_t = np.zeros((words, n), dtype=np.uint64)
+    count = np.zeros(m, dtype=np.int64)
+    weight = np.zeros(m)
     for k in range(m):
-        nx = lines[k, 0]
-        ny = lines[k, 1]
-        d = lines[k, 2]
-        word = k >> 6
-        bit = np.uint64(1) << np.uint64(k & 63)
+        a = lines[k, 0]
+        b = lines[k, 1]
+        c = lines[k, 2]
+        row = bits_t[k >> 6]
+        shift = np.uint64(k & 63)
+        cnt = 0
+        ws = 0.0
         for p in range(n):
-            if abs(nx * pts[p, 0] + ny * pts[p, 1] - d) <= thr[p]:
-                bits[p, word] |= bit
-    return bits
+            inl = abs(a * xs[p] + b * ys[p] - c) <= thr[p]
+            row[p] |= np.uint64(inl) << shift
+            cnt += inl
+            ws += w[p] if inl else 0.0
+        count[k] = cnt
+        weight[k] = ws
+    return np.ascontiguousarray(bits_t.T), count, weight
+
+
+@nb.njit(cache=True)
+def _keep_columns(bits: np.ndarray, keep: np.ndarray) -> None:
+    """Clear, in place, the bits of the hypotheses (columns) that are not kept."""
+    for wd in range(bits.shape[1]):
+        mask = np.uint64(0)
+        for k in range(wd * 64, min(wd * 64 + 64, keep.shape[0])):
+            if keep[k]:
+                mask |= np.uint64(1) << np.uint64(k - wd * 64)
+        for p in range(bits.shape[0]):
+            bits[p, wd] &= mask
 
 
 @nb.njit(cache=True)
@@ -685,10 +686,21 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
     exact = np.ones(k, dtype=np.bool_)
     mark = np.full(k, -1, dtype=np.int64)
     stamp = 0
+    for e in range(m):  # exact nearest neighbours: each edge once
+        a = ea[e]
+        b = eb[e]
+        if empty[a] or empty[b]:
+            continue
+        dab = _jaccard(bits, counts, a, b)
+        if dab < low[a]:
+            low[a] = dab
+            near[a] = b
+        if dab < low[b]:
+            low[b] = dab
+            near[b] = a
     for r in range(k):
-        if not empty[r]:
-            stamp += 1
-            _rescan(r, bits, counts, parent, pool, start, size, mark, stamp, low, near)
+        if low[r] > 1.0 and not empty[r]:
+            low[r] = 1.0
     bmin = np.full((k + _BLOCK - 1) // _BLOCK, np.inf)
     for r in range(0, k, _BLOCK):
         _block_update(low, bmin, r)
@@ -929,6 +941,57 @@ def _normal_angles(cxx: np.ndarray, cxy: np.ndarray, cyy: np.ndarray) -> np.ndar
     return major + 0.5 * np.pi
 
 
+@nb.njit(cache=True)
+def _moments(
+    pts: np.ndarray, w: np.ndarray, thr: np.ndarray, labels: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per label 0..n-1: weighted moments (sw, swx, swy, swxx, swxy, swyy, sw thr^2) of the
+    points about the mean of all labelled points (returned), and the point count. A label
+    whose weights are all zero uses unit weights."""
+    m = np.zeros((n, 7))
+    count = np.zeros(n, dtype=np.int64)
+    wsum = np.zeros(n)
+    ref = np.zeros(2)
+    k = 0
+    for i in range(labels.shape[0]):
+        if labels[i] >= 0:
+            ref[0] += pts[i, 0]
+            ref[1] += pts[i, 1]
+            k += 1
+            wsum[labels[i]] += w[i]
+    if k > 0:
+        ref /= k
+    for i in range(labels.shape[0]):
+        g = labels[i]
+        if g < 0:
+            continue
+        wi = w[i] if wsum[g] > 0 else 1.0
+        x = pts[i, 0] - ref[0]
+        y = pts[i, 1] - ref[1]
+        m[g, 0] += wi
+        m[g, 1] += wi * x
+        m[g, 2] += wi * y
+        m[g, 3] += wi * x * x
+        m[g, 4] += wi * x * y
+        m[g, 5] += wi * y * y
+        m[g, 6] += wi * thr[i] * thr[i]
+        count[g] += 1
+    return m, count, ref
+
+
+def lines_from_moments(m: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted TLS lines (alpha, d) and RMS residuals of moment rows (see _moments)."""
+    sw = np.where(m[:, 0] > 0, m[:, 0], 1.0)
+    mx, my = m[:, 1] / sw, m[:, 2] / sw
+    cxx = m[:, 3] / sw - mx * mx
+    cxy = m[:, 4] / sw - mx * my
+    cyy = m[:, 5] / sw - my * my
+    alpha = _normal_angles(cxx, cxy, cyy)
+    d = (mx + ref[0]) * np.cos(alpha) + (my + ref[1]) * np.sin(alpha)
+    lam_min = 0.5 * (cxx + cyy) - np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy**2)
+    return alpha, d, np.sqrt(np.maximum(lam_min, 0.0))
+
+
 def fit_lines(
     pts: np.ndarray, w: np.ndarray, labels: np.ndarray, n: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -936,41 +999,43 @@ def fit_lines(
 
     alpha is the normal angle (not normalised); a label with zero weight uses unit weights.
     """
-    sel = labels >= 0
-    lab = labels[sel]
-    p = pts[sel]
-    ww = w[sel]
-    count = np.bincount(lab, minlength=n).astype(np.int64)
-    sw = np.bincount(lab, ww, minlength=n)
-    zero = sw[lab] <= 0
-    if np.any(zero):
-        ww = np.where(zero, 1.0, ww)
-        sw = np.bincount(lab, ww, minlength=n)
-    sw_safe = np.where(sw > 0, sw, 1.0)
-    ref = p.mean(axis=0) if p.size else np.zeros(2)
-    x = p[:, 0] - ref[0]
-    y = p[:, 1] - ref[1]
-    mx = np.bincount(lab, ww * x, minlength=n) / sw_safe
-    my = np.bincount(lab, ww * y, minlength=n) / sw_safe
-    cxx = np.bincount(lab, ww * x * x, minlength=n) / sw_safe - mx * mx
-    cxy = np.bincount(lab, ww * x * y, minlength=n) / sw_safe - mx * my
-    cyy = np.bincount(lab, ww * y * y, minlength=n) / sw_safe - my * my
-    alpha = _normal_angles(cxx, cxy, cyy)
-    d = (mx + ref[0]) * np.cos(alpha) + (my + ref[1]) * np.sin(alpha)
-    lam_min = 0.5 * (cxx + cyy) - np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy**2)
-    rms = np.sqrt(np.maximum(lam_min, 0.0))
-    weight = np.bincount(lab, w[sel], minlength=n)
+    m, count, ref = _moments(pts, w, np.zeros(pts.shape[0]), labels, n)
+    alpha, d, rms = lines_from_moments(m, ref)
+    weight = np.bincount(labels[labels >= 0], w[labels >= 0], minlength=n)
     return alpha, d, weight, count, rms
 
 
-def residuals(pts: np.ndarray, alpha: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """(N, L) signed distances of points to lines."""
-    return pts[:, :1] * np.cos(alpha)[None, :] + pts[:, 1:] * np.sin(alpha)[None, :] - d[None, :]
-
-
-def along(pts: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """(N, L) along-line coordinates t = -x sin(alpha) + y cos(alpha)."""
-    return -pts[:, :1] * np.sin(alpha)[None, :] + pts[:, 1:] * np.cos(alpha)[None, :]
+@nb.njit(cache=True)
+def _flanks(
+    pts: np.ndarray,
+    w: np.ndarray,
+    thr: np.ndarray,
+    alpha: np.ndarray,
+    d: np.ndarray,
+    t0: np.ndarray,
+    t1: np.ndarray,
+    width: float,
+) -> np.ndarray:
+    """Per segment, the weight in the lighter of the two bands (thr, thr + width] beside its
+    line, along its extent [t0, t1]."""
+    out = np.zeros(alpha.shape[0])
+    for g in range(alpha.shape[0]):
+        c = math.cos(alpha[g])
+        s = math.sin(alpha[g])
+        pos = 0.0
+        neg = 0.0
+        for i in range(pts.shape[0]):
+            r = pts[i, 0] * c + pts[i, 1] * s - d[g]
+            if abs(r) <= thr[i] or abs(r) > thr[i] + width:
+                continue
+            t = -pts[i, 0] * s + pts[i, 1] * c
+            if t0[g] <= t <= t1[g]:
+                if r > 0:
+                    pos += w[i]
+                else:
+                    neg += w[i]
+        out[g] = min(pos, neg)
+    return out
 
 
 def _weighted_median(values: np.ndarray, groups: np.ndarray, n: int) -> np.ndarray:
@@ -1054,13 +1119,7 @@ def split_segments(
         keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
     if flank_width > 0 and np.any(keep):
         ks = np.flatnonzero(keep)
-        res = residuals(pts, s_alpha[ks], s_d[ks])
-        tt = along(pts, s_alpha[ks])
-        inside = (tt >= tmin[ks][None, :]) & (tt <= tmax[ks][None, :])
-        th = thr[:, None]
-        pos = inside & (res > th) & (res <= th + flank_width)
-        neg = inside & (-res > th) & (-res <= th + flank_width)
-        flank = np.minimum(w @ pos, w @ neg)
+        flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], flank_width)
         keep[ks] = flank <= max_flank_ratio * s_weight[ks]
     kept = np.flatnonzero(keep)
     kept = kept[np.lexsort((kept, -s_weight[kept]))]  # heaviest first, stable
@@ -1135,11 +1194,11 @@ def fit_line_segments(
     lines = _pair_lines(pts, first, second)
     # a kept cluster's points all prefer every hypothesis of its set, so a hypothesis with
     # fewer inliers (or less weight) than a kept line needs can never be in one: drop it
-    count, support = _support(pts, w, thr, lines)
+    bits, count, support = _preferences(pts, w, thr, lines)
     strong = (count >= params.min_line_inliers) & (support >= params.min_line_weight)
     if not np.any(strong):
         return LineFit.empty(n)
-    bits = _preference_bits(pts, thr, np.ascontiguousarray(lines[strong]))
+    _keep_columns(bits, strong)
     uniq, inverse = unique_rows(bits)
     if math.isinf(params.link_radius):
         roots = _agglomerate(uniq)  # every pair of clusters may merge: the paper's J-linkage
@@ -1204,25 +1263,53 @@ def _merge_clusters(
     big = np.flatnonzero(count >= params.merge_min_points)
     if big.size < 2:
         return cluster
-    pos = np.full(n_cl, -1, dtype=np.int64)
-    pos[big] = np.arange(big.size)
-    sel = valid & (pos[np.maximum(cluster, 0)] >= 0)
-    lab = pos[cluster[sel]]
-    p = pts[sel] - pts[sel].mean(axis=0)
-    ww = np.where(w[sel] > 0, w[sel], 1e-9)
-    x, y = p[:, 0], p[:, 1]
-    mom = np.stack(
-        [
-            np.bincount(lab, q, minlength=big.size)
-            for q in (ww, ww * x, ww * y, ww * x * x, ww * x * y, ww * y * y, ww * thr[sel] ** 2)
-        ],
-        axis=1,
-    )
+    pos = np.full(n_cl + 1, -1, dtype=np.int64)
+    pos[big + 1] = np.arange(big.size)
+    mom, _, _ = _moments(pts, w, thr, pos[cluster + 1], big.size)
     roots = _merge_collinear(mom, params.merge_rms_ratio**2)
     new_id = np.arange(n_cl)
     new_id[big] = big[roots]
     out = np.where(valid, new_id[np.maximum(cluster, 0)], -1)
     out[valid] = compact_labels(out[valid], n_cl)
+    return out
+
+
+@nb.njit(cache=True)
+def _claim(
+    pts: np.ndarray,
+    thr: np.ndarray,
+    labels: np.ndarray,
+    alpha: np.ndarray,
+    d: np.ndarray,
+    order: np.ndarray,
+    max_gap: float,
+) -> np.ndarray:
+    """Lines in ``order`` claim the unclaimed points within their inlier distance and within
+    their members' along-line range extended by ``max_gap``."""
+    n = pts.shape[0]
+    n_lines = alpha.shape[0]
+    c = np.cos(alpha)
+    s = np.sin(alpha)
+    lo = np.full(n_lines, np.inf)
+    hi = np.full(n_lines, -np.inf)
+    for i in range(n):
+        g = labels[i]
+        if g >= 0:
+            t = -pts[i, 0] * s[g] + pts[i, 1] * c[g]
+            lo[g] = min(lo[g], t)
+            hi[g] = max(hi[g], t)
+    out = np.full(n, -1, dtype=np.int64)
+    for g in order:
+        if lo[g] > hi[g]:
+            continue
+        for i in range(n):
+            if out[i] >= 0:
+                continue
+            if abs(pts[i, 0] * c[g] + pts[i, 1] * s[g] - d[g]) > thr[i]:
+                continue
+            t = -pts[i, 0] * s[g] + pts[i, 1] * c[g]
+            if lo[g] - max_gap <= t <= hi[g] + max_gap:
+                out[i] = g
     return out
 
 
@@ -1240,21 +1327,7 @@ def _reassign(
     A point can be claimed only within the line's extent (its cluster's along-line range)
     extended by ``max_gap``.
     """
-    n_lines = alpha.size
-    res = np.abs(residuals(pts, alpha, d))
-    t = along(pts, alpha)
     has = labels >= 0
-    tl = t[np.flatnonzero(has), labels[has]]
-    lo = np.full(n_lines, np.inf)
-    hi = np.full(n_lines, -np.inf)
-    np.minimum.at(lo, labels[has], tl)
-    np.maximum.at(hi, labels[has], tl)
-    ok = (res <= thr[:, None]) & (t >= lo - max_gap) & (t <= hi + max_gap)
-    weight = np.bincount(labels[has], w[has], minlength=n_lines)
-    out = np.full(pts.shape[0], -1, dtype=np.int64)
-    free = np.ones(pts.shape[0], dtype=bool)
-    for line in np.lexsort((np.arange(n_lines), -weight)):
-        take = free & ok[:, line]
-        out[take] = line
-        free &= ~take
-    return out
+    weight = np.bincount(labels[has], w[has], minlength=alpha.size)
+    order = np.lexsort((np.arange(alpha.size), -weight)).astype(np.int64)
+    return _claim(pts, thr, labels, alpha, d, order, max_gap)
