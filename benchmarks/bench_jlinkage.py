@@ -3,6 +3,10 @@
 Run:  /work/venv/bin/python benchmarks/bench_jlinkage.py [--scenes 20] [--repeats 15]
       /work/venv/bin/python benchmarks/bench_jlinkage.py --startup   (numba compile / cache)
 
+Times: per scene the median of ``--repeats`` calls after warm-up (wall clock and thread CPU,
+the latter steadier on a shared machine), then the median over the level's scenes. One
+core: numba and BLAS single-threaded.
+
 Scenes: a camera at the origin looking along +x (57 deg field of view, 0.8 m above the
 ground, 320 columns: the working grid of a 640x480 camera at stride 2) in a room of 1-3
 walls (0.5-4.5 m away, sometimes with a doorway), boxes (0.3-0.8 m faces, tops visible),
@@ -20,15 +24,20 @@ matched pairs: angle (deg) and offset (|distance of the truth line to the segmen
 
 from __future__ import annotations
 
-import argparse
-import math
-import subprocess
-import sys
-import time
-from dataclasses import dataclass
-from pathlib import Path
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -284,13 +293,15 @@ def score(segments: list, truth: list[TruthPiece]) -> dict[str, float]:
     }
 
 
-def _median_ms(fn, repeats: int) -> float:
-    ts = []
+def _median_ms(fn, repeats: int) -> tuple[float, float]:
+    """Median wall-clock and thread-CPU milliseconds of ``repeats`` calls."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
 def run(n_scenes: int, repeats: int) -> None:
@@ -303,8 +314,8 @@ def run(n_scenes: int, repeats: int) -> None:
     fit_line_segments_ransac(warm_pts, warm_w, rp, np.random.default_rng(0), origin=origin)
     print(f"warm-up (compile or cache load) {1e3 * (time.perf_counter() - t0):.0f} ms")
     header = (
-        f"{'level':>5} {'cells':>6} {'method':>8} {'ms':>6} {'exp':>4} {'found':>5} "
-        f"{'miss':>4} {'spur':>4} {'ang deg':>8} {'off cm':>7}"
+        f"{'level':>5} {'cells':>6} {'method':>8} {'wall ms':>8} {'cpu ms':>7} {'exp':>4} "
+        f"{'found':>5} {'miss':>4} {'spur':>4} {'ang deg':>8} {'off cm':>7}"
     )
     print(header)
     for level in range(4):
@@ -326,8 +337,10 @@ def run(n_scenes: int, repeats: int) -> None:
                 stats.append(score(fit.segments, truth))
             ang = np.concatenate([s["ang"] for s in stats] + [[]])
             off = np.concatenate([s["off"] for s in stats] + [[]])
+            wall_ms = np.median([t[0] for t in times])
+            cpu_ms = np.median([t[1] for t in times])
             print(
-                f"{level:>5} {cells:>6} {name:>8} {np.median(times):>6.2f} "
+                f"{level:>5} {cells:>6} {name:>8} {wall_ms:>8.2f} {cpu_ms:>7.2f} "
                 f"{sum(s['expected'] for s in stats):>4} {sum(s['found'] for s in stats):>5} "
                 f"{sum(s['missed'] for s in stats):>4} {sum(s['spurious'] for s in stats):>4} "
                 f"{np.median(ang) if ang.size else float('nan'):>8.2f} "
