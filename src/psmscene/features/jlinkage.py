@@ -1127,17 +1127,19 @@ def split_segments(
     new_index[kept] = np.arange(kept.size)
     out_labels = np.full(n, -1, dtype=np.int64)
     out_labels[members] = new_index[seg_of]
+    by_segment = np.argsort(out_labels, kind="stable")  # ascending point index per segment
+    bounds = np.searchsorted(out_labels[by_segment], np.arange(kept.size + 1))
     segments: list[LineSegment2D] = []
-    for s in kept:
+    for k, s in enumerate(kept):
         a_raw = float(s_alpha[s])
         a, dd = normalize_line(a_raw, float(s_d[s]))
         c, si = math.cos(a), math.sin(a)
-        # along-coordinates on the normalised line (the direction may have flipped)
-        sign = 1.0 if abs(a - a_raw) < 1e-9 else -1.0
+        # along-coordinates on the normalised line (its direction may have flipped)
+        sign = 1.0 if math.cos(a - a_raw) > 0 else -1.0
         t0, t1 = sorted((sign * float(tmin[s]), sign * float(tmax[s])))
         normal = np.array([c, si])
         direction = np.array([-si, c])
-        idx = np.flatnonzero(out_labels == new_index[s])
+        idx = by_segment[bounds[k] : bounds[k + 1]]
         segments.append(
             LineSegment2D(
                 alpha=a,
