@@ -188,3 +188,19 @@ def test_wardrobe_beside_a_wall_end_is_not_a_wall() -> None:
     assert not [
         h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)
     ]
+
+
+def test_pillar_side_abutting_a_wall_is_not_a_wall() -> None:
+    from psmscene.psm.generate import is_short_and_bounded
+    from psmscene.psm.model import Wall
+
+    wall = Wall.through(0, np.array([4.2, -7.0]), np.array([4.2, 1.0]))
+    side = Wall.through(
+        1,
+        np.array([3.7, -1.25]),
+        np.array([4.2, -1.25]),
+        EndpointType.OCCLUDING,
+        EndpointType.INDEFINITE,
+    )
+    assert is_short_and_bounded(side, CFG, [wall, side])
+    assert not is_short_and_bounded(side, CFG, [side])  # free end: may go on

@@ -270,6 +270,7 @@ class HypothesisConfig:
     min_bounded_wall_length: float = param(
         1.0, "m", "a wall with both ends known (not indefinite) is at least this long"
     )
+    abut_tolerance: float = param(0.1, "m", "a wall end this close to another wall abuts it")
     min_wall_separation: float = param(
         0.8, "m", "parallel walls one behind the other are at least this far apart"
     )

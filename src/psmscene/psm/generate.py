@@ -237,15 +237,34 @@ def connect_corners(h: PSMHypothesis, cfg: Config) -> None:
         join_at_corner(a, b, cfg)
 
 
-def is_short_and_bounded(w: Wall, cfg: Config) -> bool:
-    """A wall whose both outer ends are known (dihedral or occluding) and whose extent is
-    shorter than ``min_bounded_wall_length``: a pillar or furniture face, not a wall."""
+def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
+    """Does the point at ``t`` on ``w`` lie on a segment of another wall (a T-junction: the
+    wall cannot go on through it)?"""
+    p = w.point(t)
+    for o in others:
+        if o.id == w.id or angle_difference(o.alpha, w.alpha) < 0.2:
+            continue
+        if abs(float(signed_distance(o.alpha, o.d, p[None])[0])) > tol:
+            continue
+        if o.segment_containing(float(along_line(o.alpha, o.d, p)), tol) is not None:
+            return True
+    return False
+
+
+def is_short_and_bounded(w: Wall, cfg: Config, others: list[Wall] | None = None) -> bool:
+    """A wall whose both outer ends are known and whose extent is shorter than
+    ``min_bounded_wall_length``: a pillar or furniture face, not a wall. An end is known when
+    it is dihedral or occluding, or when it abuts another wall (it cannot go on through it)."""
     if not w.segments:
         return True
     first, last = w.segments[0].start, w.segments[-1].end
-    if EndpointType.INDEFINITE in (first.type, last.type):
+    if last.t - first.t >= cfg.hypotheses.min_bounded_wall_length:
         return False
-    return last.t - first.t < cfg.hypotheses.min_bounded_wall_length
+    tol = cfg.hypotheses.abut_tolerance
+    for e in (first, last):
+        if e.type is EndpointType.INDEFINITE and not _abuts(w, e.t, others or [], tol):
+            return False
+    return True
 
 
 def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[int]:
@@ -299,7 +318,7 @@ def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> b
     nothing the camera observed."""
     if validity_problems(h, profile.origin, cfg.visibility):
         return False
-    if any(is_short_and_bounded(w, cfg) for w in h.walls):
+    if any(is_short_and_bounded(w, cfg, h.walls) for w in h.walls):
         return False
     if stacked_walls(h, profile.origin, cfg):
         return False
@@ -452,7 +471,7 @@ def repair_violations(
         w.segments = new_segments
     stacked = set(stacked_walls(child, profile.origin, cfg))
     for w in child.walls:
-        if w.segments and (is_short_and_bounded(w, cfg) or w.id in stacked):
+        if w.segments and (is_short_and_bounded(w, cfg, child.walls) or w.id in stacked):
             w.segments = []
             changed = True
     if not changed:
