@@ -63,8 +63,16 @@ class Scene:
         return index / self.rate
 
     def pose(self, index: int) -> Pose2:
-        """Robot pose (world_from_local) of frame ``index``; the identity for frame 0."""
-        return self.path.pose(self.timestamp(index))
+        """Robot pose (world_from_local) of frame ``index``; the identity for frame 0.
+
+        Past the scene's default frame count the robot drives the path back and forth
+        (reversing at each end), so long runs keep moving (cost-growth benchmarks)."""
+        t = self.timestamp(index)
+        duration = (self.frames - 1) / self.rate
+        if duration > 0 and t > duration:
+            tau = math.fmod(t, 2.0 * duration)
+            t = tau if tau <= duration else 2.0 * duration - tau
+        return self.path.pose(t)
 
     def world_from_camera(self, index: int) -> np.ndarray:
         """4x4 camera-to-world transform of frame ``index``."""
