@@ -28,6 +28,7 @@ from psmscene.io.atomic import write_json_atomic
 from psmscene.io.labels import CLUTTER, UNLABELLED, WALL_BASE, read_label_png
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
+from psmscene.wallscore import WallMatch, compare_walls, read_walls
 
 _NVALUES = 1 << 16  # uint16 label values
 
@@ -142,6 +143,7 @@ class Metrics:
     ate: AteResult | None = None
     sequences: int = 1
     frames_empty: int = 0  # frames due for scoring whose ground truth has no labelled pixel
+    walls: tuple[WallMatch, ...] | None = None  # true walls vs the final model (if both known)
 
     @property
     def frames_scored(self) -> int:
@@ -184,6 +186,7 @@ class Metrics:
             "frames_empty": self.frames_empty,
             "sequences": self.sequences,
             "ate": None if self.ate is None else self.ate.to_json(),
+            "walls": None if self.walls is None else [w.to_json() for w in self.walls],
         }
 
 
@@ -282,7 +285,16 @@ def score_sequence(
             f"(first: {empty[0]})",
             stacklevel=2,
         )
-    return Metrics(frames=tuple(frames), ate=ate, frames_empty=len(empty))
+    walls = None
+    truth_psm = gt_root / "psm.json"
+    ours = out_root / "interpretation.json"
+    if truth_psm.is_file() and ours.is_file():
+        truth_walls, observed = read_walls(truth_psm)
+        pred_walls, _ = read_walls(ours)
+        walls = tuple(
+            compare_walls(pred_walls, truth_walls, None if ate is None else ate.alignment, observed)
+        )
+    return Metrics(frames=tuple(frames), ate=ate, frames_empty=len(empty), walls=walls)
 
 
 def write_metrics(path: str | Path, metrics: Metrics) -> None:

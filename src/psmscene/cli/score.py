@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,17 @@ def format_table(metrics: Metrics) -> str:
         ("clutterness %", f"{100.0 * metrics.clutterness:.2f}"),
         ("ATE RMSE cm", ate + ate_note),
     ]
+    for w in metrics.walls or ():
+        if w.pred_id is None:
+            rows.append((f"true wall {w.truth_id}", "not in the model"))
+        else:
+            rows.append(
+                (
+                    f"true wall {w.truth_id}",
+                    f"wall {w.pred_id}: angle {math.degrees(w.angle_error):.2f} deg, "
+                    f"offset {100 * w.offset_error:.1f} cm",
+                )
+            )
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
