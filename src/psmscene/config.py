@@ -246,6 +246,9 @@ class HypothesisConfig:
     associate_offset: float = param(0.15, "m", "wall-feature association offset gate")
     endpoint_gate: float = param(0.2, "m", "occluding endpoint measurement gate", "II-E")
     endpoint_var: float = param(0.05**2, "m^2", "occluding endpoint measurement variance")
+    endpoint_process_var: float = param(
+        0.01**2, "m^2/frame", "process noise of an occluding endpoint's position"
+    )
     min_candidate_length: float = param(0.3, "m", "shorter features do not propose walls")
     candidate_angle: float = param(0.0873, "rad", "features this parallel may lie on one wall")
     candidate_offset: float = param(0.10, "m", "features this close to a line lie on it")

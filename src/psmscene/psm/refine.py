@@ -100,7 +100,7 @@ def refine_endpoints(
             z = float(feature_ends[k])
             if abs(z - e.t) > g.endpoint_gate:
                 continue
-            var = max(e.var, 1e-8)
+            var = (e.var if e.var > 0 else g.endpoint_var) + g.endpoint_process_var
             gain = var / (var + g.endpoint_var)
             e.t += gain * (z - e.t)
             e.var = (1.0 - gain) * var
