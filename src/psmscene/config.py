@@ -57,18 +57,60 @@ class GroundConfig:
 class PoseConfig:
     """3-DoF robot pose from KLT tracks and ICP (paper II-B)."""
 
-    max_corners: int = param(300, "", "Harris corners detected per frame")
+    max_corners: int = param(300, "", "Harris corners detected per frame", "II-B")
     corner_quality: float = param(0.01, "", "goodFeaturesToTrack quality level")
-    corner_min_distance: float = param(8.0, "px", "minimum spacing of corners")
-    klt_window: int = param(21, "px", "KLT window side")
+    corner_min_distance: float = param(8.0, "px", "minimum spacing of corners (full resolution)")
+    harris_k: float = param(0.04, "", "Harris detector free parameter k")
+    track_half_resolution: bool = param(
+        True, "", "detect and track on the half-resolution pyramid level (faster)"
+    )
+    klt_window: int = param(21, "px", "KLT window side (at the tracking resolution)")
     klt_levels: int = param(3, "", "KLT pyramid levels")
-    forward_backward_max: float = param(1.0, "px", "max forward-backward KLT error")
+    forward_backward_max: float = param(
+        1.0, "px", "max forward-backward KLT error (full resolution)"
+    )
+    min_depth: float = param(0.3, "m", "depth readings nearer than this are not used")
+    max_depth: float = param(6.0, "m", "depth readings farther than this are not used")
+    depth_edge_ratio: float = param(
+        0.03, "", "a track whose 3x3 depth spread exceeds this share of its depth is on an edge"
+    )
     ransac_iterations: int = param(100, "", "RANSAC iterations of the 3-DoF rigid fit")
     ransac_threshold: float = param(0.04, "m", "inlier distance of a correspondence")
-    min_correspondences: int = param(10, "", "fewer inliers than this: constant-motion prediction")
-    icp_iterations: int = param(8, "", "ICP iterations (3 DoF)")
+    ransac_threshold_per_m2: float = param(
+        0.005, "m/m^2", "extra inlier tolerance per squared metre of depth (sensor noise)"
+    )
+    ransac_min_pair_distance: float = param(
+        0.2, "m", "minimal-set pairs closer than this on the map are not sampled"
+    )
+    min_correspondences: int = param(
+        10, "", "fewer inliers than this: constant-motion prediction", "II-B fn. 2"
+    )
+    icp_iterations: int = param(8, "", "ICP iterations (3 DoF)", "II-B")
     icp_points: int = param(1500, "", "non-ground points subsampled for ICP")
     icp_max_distance: float = param(0.10, "m", "ICP correspondence gate")
+    icp_min_horizontal: float = param(
+        0.5, "", "ICP uses points whose normal's horizontal part is at least this (walls)"
+    )
+    icp_min_points: int = param(50, "", "fewer ICP matches than this: keep the KLT estimate")
+    icp_track_sigma: float = param(
+        0.01, "m", "KLT inliers also constrain the ICP solve with this standard deviation"
+    )
+    icp_plane_sigma: float = param(0.005, "m", "standard deviation of a point-to-plane residual")
+    icp_degenerate_ratio: float = param(
+        1e-3, "", "ICP Hessian directions weaker than this share of the strongest are not updated"
+    )
+    poor_tilt: float = param(
+        0.035, "rad", "6-DoF fit of the inliers tilts more than this: the 3-DoF model fails"
+    )
+    poor_normal_change: float = param(
+        0.035, "rad", "ground normal turned more than this since the previous frame: poor"
+    )
+    poor_inlier_fraction: float = param(
+        0.3, "", "fewer RANSAC inliers than this share of the tracks: poor"
+    )
+    poor_icp_residual: float = param(0.03, "m", "ICP RMS residual above this: poor")
+    poor_residual: float = param(0.02, "m", "RMS 3-D residual of the inliers above this: poor")
+    seed: int = param(0, "", "seed of the RANSAC and subsampling generator")
 
 
 @dataclass

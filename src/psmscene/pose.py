@@ -1,0 +1,458 @@
+"""The 3-DoF robot pose (x, y, theta) from sparse KLT tracks and ICP (paper II-B).
+
+Per frame t: Harris corners of frame t-1 are tracked into frame t by pyramidal KLT with a
+forward-backward check; both ends are lifted to 3-D with their frame's depth and moved into
+each frame's *local* frame with its ``GroundPlane.local_from_camera`` (paper II-A). The
+ground plane fixes height, pitch and roll, so what is left is a rotation about z and a
+translation in x-y: a 2-D weighted Procrustes fit inside RANSAC (minimal sets are pairs).
+Too few inliers: constant motion is assumed (paper footnote 2). The estimate is refined by
+3-DoF ICP on the non-ground points (psmscene.icp). ``pose_t = pose_{t-1} * delta_t``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from psmscene.config import PoseConfig
+from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, PoseEstimate
+from psmscene.geometry import Pose2
+from psmscene.icp import IcpTarget, icp_3dof
+
+GOOD, POOR, LOST = "good", "poor", "lost"
+
+
+# --------------------------------------------------------------------------- 2-D fitting
+
+
+def fit_rigid_2d(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> Pose2:
+    """Weighted 2-D Procrustes: the Pose2 T minimising sum w |T(src) - dst|^2 (paper II-B)."""
+    s = np.asarray(src, dtype=np.float64)[:, :2]
+    d = np.asarray(dst, dtype=np.float64)[:, :2]
+    w = np.ones(len(s)) if weights is None else np.asarray(weights, dtype=np.float64)
+    wsum = float(w.sum())
+    cs = (w @ s) / wsum
+    cd = (w @ d) / wsum
+    s0 = s - cs
+    d0 = d - cd
+    sin_part = float(w @ (d0[:, 1] * s0[:, 0] - d0[:, 0] * s0[:, 1]))
+    cos_part = float(w @ (d0[:, 0] * s0[:, 0] + d0[:, 1] * s0[:, 1]))
+    theta = math.atan2(sin_part, cos_part)
+    c, sn = math.cos(theta), math.sin(theta)
+    tx = cd[0] - (c * cs[0] - sn * cs[1])
+    ty = cd[1] - (sn * cs[0] + c * cs[1])
+    return Pose2(float(tx), float(ty), theta)
+
+
+@dataclass(slots=True)
+class RansacResult:
+    """A 3-DoF fit and its support."""
+
+    delta: Pose2
+    inliers: np.ndarray  # (N,) bool
+    rms: float  # RMS 3-D residual of the inliers, metres
+
+
+def ransac_rigid_2d(
+    src: np.ndarray,
+    dst: np.ndarray,
+    thresholds: np.ndarray,
+    iterations: int,
+    min_pair_distance: float,
+    rng: np.random.Generator,
+    weights: np.ndarray | None = None,
+) -> RansacResult | None:
+    """RANSAC over minimal pairs, vectorised over hypotheses; MSAC scoring; LS refit.
+
+    ``src``/``dst`` are (N, 3) points (z is compared but not fitted: a 3-DoF motion keeps
+    it), ``thresholds`` the (N,) inlier distances. Returns None with fewer than 2 points or
+    no well-spread pair.
+    """
+    s = np.asarray(src, dtype=np.float64)
+    d = np.asarray(dst, dtype=np.float64)
+    n = len(s)
+    if n < 2:
+        return None
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
+    thr2 = np.asarray(thresholds, dtype=np.float64) ** 2
+    dz2 = (s[:, 2] - d[:, 2]) ** 2
+    i = rng.integers(0, n, iterations)
+    j = rng.integers(0, n, iterations)
+    vs = s[j, :2] - s[i, :2]
+    vd = d[j, :2] - d[i, :2]
+    ls = np.hypot(vs[:, 0], vs[:, 1])
+    ld = np.hypot(vd[:, 0], vd[:, 1])
+    ok = (i != j) & (ls >= min_pair_distance) & (np.abs(ls - ld) <= thr2[i] ** 0.5 + thr2[j] ** 0.5)
+    if not ok.any():
+        # fall back to any distinct pair: a small scene still gives a (weaker) fit
+        ok = (i != j) & (ls > 1e-6)
+        if not ok.any():
+            return None
+    i, j, vs, vd = i[ok], j[ok], vs[ok], vd[ok]
+    theta = np.arctan2(vs[:, 0] * vd[:, 1] - vs[:, 1] * vd[:, 0], (vs * vd).sum(axis=1))
+    c, sn = np.cos(theta), np.sin(theta)
+    ms = 0.5 * (s[i, :2] + s[j, :2])
+    md = 0.5 * (d[i, :2] + d[j, :2])
+    tx = md[:, 0] - (c * ms[:, 0] - sn * ms[:, 1])
+    ty = md[:, 1] - (sn * ms[:, 0] + c * ms[:, 1])
+    px = c[:, None] * s[None, :, 0] - sn[:, None] * s[None, :, 1] + tx[:, None]
+    py = sn[:, None] * s[None, :, 0] + c[:, None] * s[None, :, 1] + ty[:, None]
+    err2 = (px - d[None, :, 0]) ** 2 + (py - d[None, :, 1]) ** 2 + dz2[None, :]
+    cost = np.minimum(err2, thr2[None, :]).sum(axis=1)
+    best = int(np.argmin(cost))
+    inl = err2[best] <= thr2
+    if inl.sum() < 2:
+        return RansacResult(Pose2(float(tx[best]), float(ty[best]), float(theta[best])), inl, math.nan)
+    delta = Pose2.identity()
+    for _ in range(2):  # least-squares refit on the inliers, then re-select them once
+        delta = fit_rigid_2d(s[inl], d[inl], w[inl])
+        e2 = ((delta.apply(s) - d) ** 2).sum(axis=1)
+        new = e2 <= thr2
+        if new.sum() < 2 or np.array_equal(new, inl):
+            break
+        inl = new
+    e2 = ((delta.apply(s) - d) ** 2).sum(axis=1)
+    rms = float(np.sqrt(e2[inl].mean())) if inl.any() else math.nan
+    return RansacResult(delta, inl, rms)
+
+
+def tilt_of_fit(src: np.ndarray, dst: np.ndarray) -> float:
+    """Angle (rad) by which the best 6-DoF rigid fit src -> dst tilts the z axis.
+
+    Near 0 when the 3-DoF model holds; large when the camera rolled or pitched relative to
+    what the ground planes say (hand-held motion, a wrong ground plane).
+    """
+    s = np.asarray(src, dtype=np.float64)
+    d = np.asarray(dst, dtype=np.float64)
+    if len(s) < 3:
+        return math.nan
+    s0 = s - s.mean(axis=0)
+    d0 = d - d.mean(axis=0)
+    u, _, vt = np.linalg.svd(s0.T @ d0)
+    sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    r = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    return math.acos(max(-1.0, min(1.0, float(r[2, 2]))))
+
+
+# --------------------------------------------------------------------------- depth lifting
+
+
+def sample_depth(
+    depth: np.ndarray, uv: np.ndarray, min_depth: float, max_depth: float, edge_ratio: float
+) -> np.ndarray:
+    """Bilinear depth at sub-pixel ``uv`` (N, 2); NaN without a reading or on a depth edge.
+
+    A track is rejected when any of the 3x3 pixels around it has no reading, or their depth
+    spread exceeds ``edge_ratio`` times the depth (it straddles an occlusion boundary).
+    """
+    h, w = depth.shape
+    pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    out = np.full(len(pts), np.nan)
+    if len(pts) == 0:
+        return out
+    u, v = pts[:, 0], pts[:, 1]
+    iu = np.rint(u)
+    iv = np.rint(v)
+    inside = (iu >= 1) & (iu <= w - 2) & (iv >= 1) & (iv <= h - 2) & np.isfinite(u) & np.isfinite(v)
+    idx = np.flatnonzero(inside)
+    if len(idx) == 0:
+        return out
+    cu = iu[idx].astype(np.intp)
+    cv = iv[idx].astype(np.intp)
+    patch = np.stack([depth[cv + dv, cu + du] for dv in (-1, 0, 1) for du in (-1, 0, 1)], axis=1)
+    lo = patch.min(axis=1)
+    hi = patch.max(axis=1)
+    centre = patch[:, 4]
+    ok = (lo >= min_depth) & (hi <= max_depth) & (hi - lo <= edge_ratio * centre)
+    u0 = np.floor(u[idx]).astype(np.intp)
+    v0 = np.floor(v[idx]).astype(np.intp)
+    fu = u[idx] - u0
+    fv = v[idx] - v0
+    z = (
+        depth[v0, u0] * (1 - fu) * (1 - fv)
+        + depth[v0, u0 + 1] * fu * (1 - fv)
+        + depth[v0 + 1, u0] * (1 - fu) * fv
+        + depth[v0 + 1, u0 + 1] * fu * fv
+    )
+    out[idx[ok]] = z[ok]
+    return out
+
+
+def lift(uv: np.ndarray, z: np.ndarray, camera: CameraIntrinsics) -> np.ndarray:
+    """(N, 3) camera-frame points of pixels ``uv`` at depth ``z``."""
+    x = (uv[:, 0] - camera.cx) / camera.fx * z
+    y = (uv[:, 1] - camera.cy) / camera.fy * z
+    return np.stack([x, y, z], axis=1)
+
+
+def to_local(points_camera: np.ndarray, local_from_camera: np.ndarray) -> np.ndarray:
+    """Camera-frame points into the local ground frame (paper II-A transform)."""
+    return points_camera @ local_from_camera[:3, :3].T + local_from_camera[:3, 3]
+
+
+# --------------------------------------------------------------------------- the tracker
+
+
+@dataclass(slots=True)
+class _Reference:
+    """What is kept of the last frame with depth: the frame tracks start from."""
+
+    grey: np.ndarray  # tracking-resolution grey image
+    corners: np.ndarray  # (N, 1, 2) float32 at the tracking resolution
+    depth: np.ndarray  # (H, W) float32 metres
+    camera: CameraIntrinsics
+    target: IcpTarget
+    normal: np.ndarray
+    pose: Pose2  # world_from_local of that frame
+    shape: tuple[int, int]
+
+
+class PoseTracker:
+    """Stateful 3-DoF tracker: ``track(frame, ground, points)`` once per frame (paper II-B).
+
+    ``points`` is the working-grid back-projection ``camera.backproject(frame.depth,
+    frame.camera, ground.stride)`` and ``ground.mask`` marks its ground pixels. Frame 0 (or
+    the first frame after :meth:`reset`) gets the identity pose: it defines the world frame.
+    """
+
+    def __init__(self, cfg: PoseConfig | None = None) -> None:
+        self.cfg = cfg or PoseConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything: the next frame defines the world frame again."""
+        self._ref: _Reference | None = None
+        self._pose = Pose2.identity()
+        self._velocity = Pose2.identity()  # last per-frame motion (constant-motion model)
+        self._previous_delta = Pose2.identity()  # the motion before that
+        self._previous_normal: np.ndarray | None = None
+        self._started = False
+        self._rng = np.random.default_rng(self.cfg.seed)
+
+    @property
+    def pose(self) -> Pose2:
+        """world_from_local of the last tracked frame."""
+        return self._pose
+
+    # -- per-frame pieces -----------------------------------------------------------------
+
+    def _grey(self, frame: Frame) -> np.ndarray:
+        rgb = frame.rgb
+        grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if rgb.ndim == 3 else rgb
+        if grey.dtype != np.uint8:
+            grey = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+        if self.cfg.track_half_resolution:
+            grey = cv2.pyrDown(grey)
+        return grey
+
+    @property
+    def _scale(self) -> float:
+        return 2.0 if self.cfg.track_half_resolution else 1.0
+
+    def _corners(self, grey: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        step = int(self._scale)
+        valid = (depth[::step, ::step] > 0).astype(np.uint8)
+        valid = valid[: grey.shape[0], : grey.shape[1]]
+        if valid.shape != grey.shape or not valid.any():
+            return np.empty((0, 1, 2), np.float32)
+        pts = cv2.goodFeaturesToTrack(
+            grey,
+            cfg.max_corners,
+            cfg.corner_quality,
+            cfg.corner_min_distance / self._scale,
+            mask=valid,
+            blockSize=3,
+            useHarrisDetector=True,
+            k=cfg.harris_k,
+        )
+        if pts is None:
+            return np.empty((0, 1, 2), np.float32)
+        return pts.astype(np.float32).reshape(-1, 1, 2)
+
+    def _tracks(
+        self, ref: _Reference, grey: np.ndarray  # tracking-resolution grey image
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """KLT ref -> current with a forward-backward check; (uv_ref, uv_cur) at full res."""
+        cfg = self.cfg
+        p0 = ref.corners
+        if len(p0) == 0:
+            return np.empty((0, 2)), np.empty((0, 2))
+        win = (cfg.klt_window, cfg.klt_window)
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        p1, st1, _ = cv2.calcOpticalFlowPyrLK(
+            ref.grey, grey, p0, None, winSize=win, maxLevel=cfg.klt_levels, criteria=crit
+        )
+        if p1 is None:
+            return np.empty((0, 2)), np.empty((0, 2))
+        pb, st2, _ = cv2.calcOpticalFlowPyrLK(
+            grey, ref.grey, p1, None, winSize=win, maxLevel=cfg.klt_levels, criteria=crit
+        )
+        fb = np.linalg.norm((pb - p0).reshape(-1, 2), axis=1) * self._scale
+        ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb <= cfg.forward_backward_max)
+        return p0.reshape(-1, 2)[ok] * self._scale, p1.reshape(-1, 2)[ok] * self._scale
+
+    def _noise(self, z: np.ndarray) -> np.ndarray:
+        return self.cfg.ransac_threshold + self.cfg.ransac_threshold_per_m2 * z * z
+
+    def _icp_source(self, points: np.ndarray, usable: np.ndarray, local_from_camera: np.ndarray):
+        idx = np.flatnonzero(usable.ravel())
+        if len(idx) == 0:
+            return np.empty((0, 3))
+        step = max(1, len(idx) // max(self.cfg.icp_points, 1))
+        pick = idx[step // 2 :: step][: self.cfg.icp_points]
+        return to_local(points.reshape(-1, 3)[pick].astype(np.float64), local_from_camera)
+
+    # -- the public step ------------------------------------------------------------------
+
+    def track(self, frame: Frame, ground: GroundPlane, points: np.ndarray) -> PoseEstimate:
+        """Estimate the pose of ``frame`` (paper II-B); never raises on degenerate input."""
+        cfg = self.cfg
+        grey = self._grey(frame)
+        local_from_camera = ground.local_from_camera
+        depth = np.asarray(frame.depth, dtype=np.float32)
+        stride = max(int(ground.stride), 1)
+        grid_depth = points[..., 2]
+        mask = ground.mask if ground.mask.shape == grid_depth.shape else np.zeros_like(grid_depth, bool)
+        usable = (grid_depth >= cfg.min_depth) & (grid_depth <= cfg.max_depth) & ~mask
+        target = IcpTarget(
+            points.astype(np.float32, copy=False),
+            usable,
+            frame.camera.subsampled(stride),
+            local_from_camera,
+            stride,
+        )
+        has_depth = bool((grid_depth > 0).any())
+        normal = np.asarray(ground.normal_camera, dtype=np.float64)
+        normal_change = (
+            0.0
+            if self._previous_normal is None
+            else math.acos(max(-1.0, min(1.0, float(normal @ self._previous_normal))))
+        )
+        self._previous_normal = normal
+
+        ref = self._ref
+        if not self._started:
+            estimate = PoseEstimate(Pose2.identity(), Pose2.identity())
+            self._started = True
+            self._pose = Pose2.identity()
+        elif ref is None or ref.shape != depth.shape or ref.camera != frame.camera:
+            # nothing to track from (no frame with depth yet, or the camera changed)
+            pose = self._pose.compose(self._velocity)
+            estimate = PoseEstimate(pose, self._velocity, predicted=True, quality=LOST)
+            self._advance(estimate.delta, pose)
+        else:
+            estimate = self._estimate(frame, ref, grey, local_from_camera, depth, target)
+            if normal_change > cfg.poor_normal_change and estimate.quality == GOOD:
+                estimate.quality = POOR
+
+        if has_depth:
+            self._ref = _Reference(
+                grey,
+                self._corners(grey, depth),
+                depth,
+                frame.camera,
+                target,
+                normal,
+                self._pose,
+                depth.shape,
+            )
+        return estimate
+
+    def _advance(self, delta: Pose2, pose: Pose2) -> None:
+        self._previous_delta = self._velocity
+        self._velocity = delta
+        self._pose = pose
+
+    def _estimate(
+        self,
+        frame: Frame,
+        ref: _Reference,
+        grey: np.ndarray,
+        local_from_camera: np.ndarray,
+        depth: np.ndarray,
+        target: IcpTarget,
+    ) -> PoseEstimate:
+        cfg = self.cfg
+        # constant-motion prediction of ref -> current (footnote 2)
+        predicted_pose = self._pose.compose(self._velocity)
+        prediction = ref.pose.inverse().compose(predicted_pose)
+
+        uv0, uv1 = self._tracks(ref, grey)
+        correspondences = len(uv0)
+        z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        z1 = sample_depth(depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        lifted = np.isfinite(z0) & np.isfinite(z1)
+        dst = to_local(lift(uv0[lifted], z0[lifted], ref.camera), ref.target.local_from_camera)
+        src = to_local(lift(uv1[lifted], z1[lifted], frame.camera), local_from_camera)
+        n_lifted = len(src)
+
+        fit = None
+        if n_lifted >= 2:
+            za, zb = z0[lifted], z1[lifted]
+            sig0, sig1 = self._noise(za), self._noise(zb)
+            thresholds = np.sqrt(sig0**2 + sig1**2)
+            weights = 1.0 / (sig0**2 + sig1**2)
+            fit = ransac_rigid_2d(
+                src,
+                dst,
+                thresholds,
+                cfg.ransac_iterations,
+                cfg.ransac_min_pair_distance,
+                self._rng,
+                weights,
+            )
+        inliers = int(fit.inliers.sum()) if fit is not None else 0
+        predicted = inliers < cfg.min_correspondences
+        initial = prediction if predicted or fit is None else fit.delta
+
+        track_src = track_dst = None
+        if not predicted and fit is not None:
+            track_src, track_dst = src[fit.inliers, :2], dst[fit.inliers, :2]
+        source = self._icp_source(
+            target.points, target.usable, local_from_camera
+        )
+        result = icp_3dof(
+            source,
+            ref.target,
+            initial,
+            cfg.icp_iterations,
+            cfg.icp_max_distance,
+            cfg.icp_min_horizontal,
+            cfg.icp_min_points,
+            cfg.icp_plane_sigma,
+            cfg.depth_edge_ratio,
+            cfg.icp_degenerate_ratio,
+            track_src,
+            track_dst,
+            cfg.icp_track_sigma,
+        )
+        delta_ref = result.delta if result.refined else initial
+        pose = ref.pose.compose(delta_ref)
+        delta = self._pose.inverse().compose(pose)
+
+        quality = GOOD
+        if predicted:
+            quality = POOR if result.refined else LOST
+        else:
+            tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers]) if fit is not None else 0.0
+            if (
+                inliers < cfg.poor_inlier_fraction * max(n_lifted, 1)
+                or (math.isfinite(tilt) and tilt > cfg.poor_tilt)
+                or (fit is not None and math.isfinite(fit.rms) and fit.rms > cfg.poor_residual)
+                or (math.isfinite(result.residual) and result.residual > cfg.poor_icp_residual)
+            ):
+                quality = POOR
+        self._advance(delta, pose)
+        return PoseEstimate(
+            pose=pose,
+            delta=delta,
+            correspondences=correspondences,
+            inliers=inliers,
+            icp_residual=result.residual,
+            predicted=predicted,
+            quality=quality,
+        )
