@@ -125,7 +125,9 @@ def render(
         depth = np.where(depth > 0, np.round(noisy * 1000.0) / 1000.0, 0.0).astype(np.float32)
         grey = grey + 3.0 * noise.standard_normal(grey.shape)
     grey8 = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
-    frame = Frame(index, f"{index:06d}", 0.1 * index, np.repeat(grey8[..., None], 3, 2), depth, camera)
+    frame = Frame(
+        index, f"{index:06d}", 0.1 * index, np.repeat(grey8[..., None], 3, 2), depth, camera
+    )
     world_from_camera = np.eye(4)
     world_from_camera[:3, :3] = r
     world_from_camera[:3, 3] = centre

@@ -64,10 +64,14 @@ class PoseConfig:
     track_half_resolution: bool = param(
         True, "", "detect and track on the half-resolution pyramid level (faster)"
     )
-    klt_window: int = param(21, "px", "KLT window side (at the tracking resolution)")
+    klt_window: int = param(9, "px", "KLT window side (at the tracking resolution)")
     klt_levels: int = param(3, "", "KLT pyramid levels")
+    klt_iterations: int = param(10, "", "KLT iterations per pyramid level")
     forward_backward_max: float = param(
         1.0, "px", "max forward-backward KLT error (full resolution)"
+    )
+    redetect_fraction: float = param(
+        0.6, "", "tracks are carried to the next frame; below this share of max_corners, redetect"
     )
     min_depth: float = param(0.3, "m", "depth readings nearer than this are not used")
     max_depth: float = param(6.0, "m", "depth readings farther than this are not used")
@@ -91,16 +95,29 @@ class PoseConfig:
     icp_min_horizontal: float = param(
         0.5, "", "ICP uses points whose normal's horizontal part is at least this (walls)"
     )
-    icp_min_points: int = param(50, "", "fewer ICP matches than this: keep the KLT estimate")
-    icp_track_sigma: float = param(
-        0.01, "m", "KLT inliers also constrain the ICP solve with this standard deviation"
+    icp_min_points: int = param(50, "", "fewer ICP matches than this: no ICP terms")
+    icp_plane_sigma: float = param(
+        0.01, "m", "model error of a point-to-plane residual (added to the depth noise)"
     )
-    icp_plane_sigma: float = param(0.005, "m", "standard deviation of a point-to-plane residual")
+    icp_target_step: int = param(
+        2, "cells", "the ICP target grid keeps every n-th working-grid cell"
+    )
+    icp_smooth: int = param(3, "cells", "box side of the ICP target's point smoothing")
+    icp_normal_span: int = param(2, "cells", "target cells either side for a target normal")
+    icp_planarity: float = param(
+        0.3, "", "sine of the largest bend at a target normal (creases are left out)"
+    )
     icp_degenerate_ratio: float = param(
         1e-3, "", "ICP Hessian directions weaker than this share of the strongest are not updated"
     )
+    depth_sigma: float = param(0.0012, "m", "depth noise at zero range (Kinect-like model)")
+    depth_sigma_per_m2: float = param(0.0019, "m/m^2", "depth noise growth per squared metre")
+    klt_sigma: float = param(0.3, "px", "KLT position noise (full resolution)")
+    track_sigma: float = param(
+        0.002, "m", "extra map noise of a lifted track (ground-plane error, discretisation)"
+    )
     poor_tilt: float = param(
-        0.035, "rad", "6-DoF fit of the inliers tilts more than this: the 3-DoF model fails"
+        0.0175, "rad", "6-DoF fit of the inliers tilts more than this: the 3-DoF model fails"
     )
     poor_normal_change: float = param(
         0.035, "rad", "ground normal turned more than this since the previous frame: poor"
@@ -109,7 +126,9 @@ class PoseConfig:
         0.3, "", "fewer RANSAC inliers than this share of the tracks: poor"
     )
     poor_icp_residual: float = param(0.03, "m", "ICP RMS residual above this: poor")
-    poor_residual: float = param(0.02, "m", "RMS 3-D residual of the inliers above this: poor")
+    poor_residual: float = param(
+        3.0, "sigma", "RMS inlier residual in units of the depth-noise model above this: poor"
+    )
     seed: int = param(0, "", "seed of the RANSAC and subsampling generator")
 
 

@@ -20,7 +20,14 @@ import numpy as np
 from psmscene.config import PoseConfig
 from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, PoseEstimate
 from psmscene.geometry import Pose2
-from psmscene.icp import IcpTarget, icp_3dof
+from psmscene.icp import (
+    IcpSettings,
+    IcpTarget,
+    TrackTerms,
+    build_target,
+    refine_3dof,
+    source_from_target,
+)
 
 GOOD, POOR, LOST = "good", "poor", "lost"
 
@@ -54,6 +61,7 @@ class RansacResult:
     delta: Pose2
     inliers: np.ndarray  # (N,) bool
     rms: float  # RMS 3-D residual of the inliers, metres
+    chi: float  # RMS of the inliers' residuals in units of their sigma (sqrt(weight) * e)
 
 
 def ransac_rigid_2d(
@@ -68,7 +76,8 @@ def ransac_rigid_2d(
     """RANSAC over minimal pairs, vectorised over hypotheses; MSAC scoring; LS refit.
 
     ``src``/``dst`` are (N, 3) points (z is compared but not fitted: a 3-DoF motion keeps
-    it), ``thresholds`` the (N,) inlier distances. Returns None with fewer than 2 points or
+    it), ``thresholds`` the (N,) inlier distances, ``weights`` 1 / sigma^2 of each
+    correspondence (refit weights; ``chi`` of the result is in these units). Returns None with fewer than 2 points or
     no well-spread pair.
     """
     s = np.asarray(src, dtype=np.float64)
@@ -105,7 +114,9 @@ def ransac_rigid_2d(
     best = int(np.argmin(cost))
     inl = err2[best] <= thr2
     if inl.sum() < 2:
-        return RansacResult(Pose2(float(tx[best]), float(ty[best]), float(theta[best])), inl, math.nan)
+        return RansacResult(
+            Pose2(float(tx[best]), float(ty[best]), float(theta[best])), inl, math.nan, math.nan
+        )
     delta = Pose2.identity()
     for _ in range(2):  # least-squares refit on the inliers, then re-select them once
         delta = fit_rigid_2d(s[inl], d[inl], w[inl])
@@ -116,7 +127,8 @@ def ransac_rigid_2d(
         inl = new
     e2 = ((delta.apply(s) - d) ** 2).sum(axis=1)
     rms = float(np.sqrt(e2[inl].mean())) if inl.any() else math.nan
-    return RansacResult(delta, inl, rms)
+    chi = float(np.sqrt((w[inl] * e2[inl]).mean())) if inl.any() else math.nan
+    return RansacResult(delta, inl, rms, chi)
 
 
 def tilt_of_fit(src: np.ndarray, dst: np.ndarray) -> float:
@@ -193,6 +205,34 @@ def to_local(points_camera: np.ndarray, local_from_camera: np.ndarray) -> np.nda
     return points_camera @ local_from_camera[:3, :3].T + local_from_camera[:3, 3]
 
 
+def lifted_covariance(
+    uv: np.ndarray,
+    z: np.ndarray,
+    camera: CameraIntrinsics,
+    local_from_camera: np.ndarray,
+    depth_sigma: np.ndarray,
+    pixel_sigma: float,
+    floor_sigma: float,
+) -> np.ndarray:
+    """(N, 2, 2) map covariance of lifted points: depth noise along the ray, pixel noise across.
+
+    ``depth_sigma`` is each point's (N,) depth standard deviation; ``floor_sigma`` an
+    isotropic term for what the sensor model leaves out (ground-plane error).
+    """
+    a = local_from_camera[:2, :3]
+    ray = np.stack(
+        [(uv[:, 0] - camera.cx) / camera.fx, (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(z))],
+        axis=1,
+    )
+    r = ray @ a.T  # (N, 2): the ray's direction on the map
+    lateral = z * pixel_sigma / camera.fx
+    axy = a[:, :2] @ a[:, :2].T  # image-plane directions on the map
+    cov = (depth_sigma**2)[:, None, None] * r[:, :, None] * r[:, None, :]
+    cov += (lateral**2)[:, None, None] * axy[None]
+    cov += floor_sigma**2 * np.eye(2)[None]
+    return cov
+
+
 # --------------------------------------------------------------------------- the tracker
 
 
@@ -205,9 +245,7 @@ class _Reference:
     depth: np.ndarray  # (H, W) float32 metres
     camera: CameraIntrinsics
     target: IcpTarget
-    normal: np.ndarray
     pose: Pose2  # world_from_local of that frame
-    shape: tuple[int, int]
 
 
 class PoseTracker:
@@ -216,10 +254,28 @@ class PoseTracker:
     ``points`` is the working-grid back-projection ``camera.backproject(frame.depth,
     frame.camera, ground.stride)`` and ``ground.mask`` marks its ground pixels. Frame 0 (or
     the first frame after :meth:`reset`) gets the identity pose: it defines the world frame.
+    A frame without depth does not replace the reference frame, so the next frame is tracked
+    from the last frame that had depth.
     """
 
     def __init__(self, cfg: PoseConfig | None = None) -> None:
         self.cfg = cfg or PoseConfig()
+        c = self.cfg
+        self._icp = IcpSettings(
+            iterations=c.icp_iterations,
+            max_distance=c.icp_max_distance,
+            min_horizontal=c.icp_min_horizontal,
+            min_points=c.icp_min_points,
+            plane_sigma=c.icp_plane_sigma,
+            depth_sigma=c.depth_sigma,
+            depth_sigma_per_m2=c.depth_sigma_per_m2,
+            edge_ratio=c.depth_edge_ratio,
+            target_step=c.icp_target_step,
+            smooth=c.icp_smooth,
+            normal_span=c.icp_normal_span,
+            planarity=c.icp_planarity,
+            degenerate_ratio=c.icp_degenerate_ratio,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -230,6 +286,7 @@ class PoseTracker:
         self._previous_delta = Pose2.identity()  # the motion before that
         self._previous_normal: np.ndarray | None = None
         self._started = False
+        self._carried: np.ndarray | None = None  # tracked corners to reuse in the next frame
         self._rng = np.random.default_rng(self.cfg.seed)
 
     @property
@@ -239,24 +296,30 @@ class PoseTracker:
 
     # -- per-frame pieces -----------------------------------------------------------------
 
+    @property
+    def _scale(self) -> float:
+        return 2.0 if self.cfg.track_half_resolution else 1.0
+
     def _grey(self, frame: Frame) -> np.ndarray:
-        rgb = frame.rgb
+        rgb = np.asarray(frame.rgb)
         grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if rgb.ndim == 3 else rgb
         if grey.dtype != np.uint8:
             grey = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
         if self.cfg.track_half_resolution:
             grey = cv2.pyrDown(grey)
-        return grey
+        return np.ascontiguousarray(grey)
 
-    @property
-    def _scale(self) -> float:
-        return 2.0 if self.cfg.track_half_resolution else 1.0
+    def _sigma_z(self, z: np.ndarray) -> np.ndarray:
+        return self.cfg.depth_sigma + self.cfg.depth_sigma_per_m2 * z * z
 
     def _corners(self, grey: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Harris corners where there is depth; tracked ones are reused while enough remain."""
         cfg = self.cfg
+        carried = self._carried
+        if carried is not None and len(carried) >= cfg.redetect_fraction * cfg.max_corners:
+            return carried
         step = int(self._scale)
         valid = (depth[::step, ::step] > 0).astype(np.uint8)
-        valid = valid[: grey.shape[0], : grey.shape[1]]
         if valid.shape != grey.shape or not valid.any():
             return np.empty((0, 1, 2), np.float32)
         pts = cv2.goodFeaturesToTrack(
@@ -273,38 +336,30 @@ class PoseTracker:
             return np.empty((0, 1, 2), np.float32)
         return pts.astype(np.float32).reshape(-1, 1, 2)
 
-    def _tracks(
-        self, ref: _Reference, grey: np.ndarray  # tracking-resolution grey image
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _tracks(self, ref: _Reference, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """KLT ref -> current with a forward-backward check; (uv_ref, uv_cur) at full res."""
         cfg = self.cfg
         p0 = ref.corners
+        empty = np.empty((0, 2))
         if len(p0) == 0:
-            return np.empty((0, 2)), np.empty((0, 2))
+            return empty, empty
         win = (cfg.klt_window, cfg.klt_window)
-        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, cfg.klt_iterations, 0.01)
         p1, st1, _ = cv2.calcOpticalFlowPyrLK(
             ref.grey, grey, p0, None, winSize=win, maxLevel=cfg.klt_levels, criteria=crit
         )
         if p1 is None:
-            return np.empty((0, 2)), np.empty((0, 2))
+            return empty, empty
         pb, st2, _ = cv2.calcOpticalFlowPyrLK(
             grey, ref.grey, p1, None, winSize=win, maxLevel=cfg.klt_levels, criteria=crit
         )
         fb = np.linalg.norm((pb - p0).reshape(-1, 2), axis=1) * self._scale
-        ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb <= cfg.forward_backward_max)
-        return p0.reshape(-1, 2)[ok] * self._scale, p1.reshape(-1, 2)[ok] * self._scale
-
-    def _noise(self, z: np.ndarray) -> np.ndarray:
-        return self.cfg.ransac_threshold + self.cfg.ransac_threshold_per_m2 * z * z
-
-    def _icp_source(self, points: np.ndarray, usable: np.ndarray, local_from_camera: np.ndarray):
-        idx = np.flatnonzero(usable.ravel())
-        if len(idx) == 0:
-            return np.empty((0, 3))
-        step = max(1, len(idx) // max(self.cfg.icp_points, 1))
-        pick = idx[step // 2 :: step][: self.cfg.icp_points]
-        return to_local(points.reshape(-1, 3)[pick].astype(np.float64), local_from_camera)
+        h, w = grey.shape
+        q = p1.reshape(-1, 2)
+        inside = (q[:, 0] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] >= 0) & (q[:, 1] <= h - 1)
+        ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb <= cfg.forward_backward_max) & inside
+        self._carried = p1[ok].astype(np.float32).reshape(-1, 1, 2)
+        return p0.reshape(-1, 2)[ok] * self._scale, q[ok] * self._scale
 
     # -- the public step ------------------------------------------------------------------
 
@@ -312,20 +367,17 @@ class PoseTracker:
         """Estimate the pose of ``frame`` (paper II-B); never raises on degenerate input."""
         cfg = self.cfg
         grey = self._grey(frame)
-        local_from_camera = ground.local_from_camera
         depth = np.asarray(frame.depth, dtype=np.float32)
         stride = max(int(ground.stride), 1)
         grid_depth = points[..., 2]
-        mask = ground.mask if ground.mask.shape == grid_depth.shape else np.zeros_like(grid_depth, bool)
-        usable = (grid_depth >= cfg.min_depth) & (grid_depth <= cfg.max_depth) & ~mask
-        target = IcpTarget(
-            points.astype(np.float32, copy=False),
-            usable,
-            frame.camera.subsampled(stride),
-            local_from_camera,
-            stride,
+        mask = ground.mask if ground.mask.shape == grid_depth.shape else None
+        usable = (grid_depth >= cfg.min_depth) & (grid_depth <= cfg.max_depth)
+        if mask is not None:
+            usable &= ~mask
+        local_from_camera = ground.local_from_camera
+        target = build_target(
+            points, usable, frame.camera.subsampled(stride), local_from_camera, self._icp
         )
-        has_depth = bool((grid_depth > 0).any())
         normal = np.asarray(ground.normal_camera, dtype=np.float64)
         normal_change = (
             0.0
@@ -335,11 +387,12 @@ class PoseTracker:
         self._previous_normal = normal
 
         ref = self._ref
+        self._carried = None
         if not self._started:
             estimate = PoseEstimate(Pose2.identity(), Pose2.identity())
             self._started = True
             self._pose = Pose2.identity()
-        elif ref is None or ref.shape != depth.shape or ref.camera != frame.camera:
+        elif ref is None or ref.depth.shape != depth.shape or ref.camera != frame.camera:
             # nothing to track from (no frame with depth yet, or the camera changed)
             pose = self._pose.compose(self._velocity)
             estimate = PoseEstimate(pose, self._velocity, predicted=True, quality=LOST)
@@ -349,17 +402,9 @@ class PoseTracker:
             if normal_change > cfg.poor_normal_change and estimate.quality == GOOD:
                 estimate.quality = POOR
 
-        if has_depth:
-            self._ref = _Reference(
-                grey,
-                self._corners(grey, depth),
-                depth,
-                frame.camera,
-                target,
-                normal,
-                self._pose,
-                depth.shape,
-            )
+        if bool((grid_depth > 0).any()):
+            corners = self._corners(grey, depth)
+            self._ref = _Reference(grey, corners, depth, frame.camera, target, self._pose)
         return estimate
 
     def _advance(self, delta: Pose2, pose: Pose2) -> None:
@@ -378,24 +423,23 @@ class PoseTracker:
     ) -> PoseEstimate:
         cfg = self.cfg
         # constant-motion prediction of ref -> current (footnote 2)
-        predicted_pose = self._pose.compose(self._velocity)
-        prediction = ref.pose.inverse().compose(predicted_pose)
+        prediction = ref.pose.inverse().compose(self._pose.compose(self._velocity))
 
         uv0, uv1 = self._tracks(ref, grey)
         correspondences = len(uv0)
         z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
         z1 = sample_depth(depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
         lifted = np.isfinite(z0) & np.isfinite(z1)
-        dst = to_local(lift(uv0[lifted], z0[lifted], ref.camera), ref.target.local_from_camera)
-        src = to_local(lift(uv1[lifted], z1[lifted], frame.camera), local_from_camera)
+        uv0, uv1, z0, z1 = uv0[lifted], uv1[lifted], z0[lifted], z1[lifted]
+        ref_lfc = ref.target.local_from_camera
+        dst = to_local(lift(uv0, z0, ref.camera), ref_lfc)
+        src = to_local(lift(uv1, z1, frame.camera), local_from_camera)
         n_lifted = len(src)
 
         fit = None
         if n_lifted >= 2:
-            za, zb = z0[lifted], z1[lifted]
-            sig0, sig1 = self._noise(za), self._noise(zb)
-            thresholds = np.sqrt(sig0**2 + sig1**2)
-            weights = 1.0 / (sig0**2 + sig1**2)
+            sig0, sig1 = self._sigma_z(z0), self._sigma_z(z1)
+            thresholds = cfg.ransac_threshold + cfg.ransac_threshold_per_m2 * (z0**2 + z1**2) / 2
             fit = ransac_rigid_2d(
                 src,
                 dst,
@@ -403,47 +447,48 @@ class PoseTracker:
                 cfg.ransac_iterations,
                 cfg.ransac_min_pair_distance,
                 self._rng,
-                weights,
+                1.0 / (sig0**2 + sig1**2 + cfg.track_sigma**2),
             )
         inliers = int(fit.inliers.sum()) if fit is not None else 0
-        predicted = inliers < cfg.min_correspondences
+        predicted = fit is None or inliers < cfg.min_correspondences
         initial = prediction if predicted or fit is None else fit.delta
 
-        track_src = track_dst = None
+        tracks = None
         if not predicted and fit is not None:
-            track_src, track_dst = src[fit.inliers, :2], dst[fit.inliers, :2]
-        source = self._icp_source(
-            target.points, target.usable, local_from_camera
-        )
-        result = icp_3dof(
-            source,
-            ref.target,
-            initial,
-            cfg.icp_iterations,
-            cfg.icp_max_distance,
-            cfg.icp_min_horizontal,
-            cfg.icp_min_points,
-            cfg.icp_plane_sigma,
-            cfg.depth_edge_ratio,
-            cfg.icp_degenerate_ratio,
-            track_src,
-            track_dst,
-            cfg.icp_track_sigma,
-        )
+            m = fit.inliers
+            tracks = TrackTerms(
+                src[m, :2],
+                dst[m, :2],
+                lifted_covariance(
+                    uv1[m],
+                    z1[m],
+                    frame.camera,
+                    local_from_camera,
+                    sig1[m],
+                    cfg.klt_sigma,
+                    cfg.track_sigma,
+                ),
+                lifted_covariance(
+                    uv0[m], z0[m], ref.camera, ref_lfc, sig0[m], cfg.klt_sigma, cfg.track_sigma
+                ),
+            )
+        source, source_depth = source_from_target(target, cfg.icp_points)
+        result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
         delta_ref = result.delta if result.refined else initial
         pose = ref.pose.compose(delta_ref)
         delta = self._pose.inverse().compose(pose)
+        icp_used = result.matches >= cfg.icp_min_points
 
         quality = GOOD
         if predicted:
-            quality = POOR if result.refined else LOST
-        else:
-            tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers]) if fit is not None else 0.0
+            quality = POOR if icp_used else LOST
+        elif fit is not None:
+            tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers])
             if (
                 inliers < cfg.poor_inlier_fraction * max(n_lifted, 1)
                 or (math.isfinite(tilt) and tilt > cfg.poor_tilt)
-                or (fit is not None and math.isfinite(fit.rms) and fit.rms > cfg.poor_residual)
-                or (math.isfinite(result.residual) and result.residual > cfg.poor_icp_residual)
+                or (math.isfinite(fit.chi) and fit.chi > cfg.poor_residual)
+                or (icp_used and result.residual > cfg.poor_icp_residual)
             ):
                 quality = POOR
         self._advance(delta, pose)
@@ -452,7 +497,7 @@ class PoseTracker:
             delta=delta,
             correspondences=correspondences,
             inliers=inliers,
-            icp_residual=result.residual,
+            icp_residual=result.residual if icp_used else math.nan,
             predicted=predicted,
             quality=quality,
         )
