@@ -89,6 +89,9 @@ class PoseConfig:
     min_correspondences: int = param(
         10, "", "fewer inliers than this: constant-motion prediction", "II-B fn. 2"
     )
+    prediction_decay: float = param(
+        0.5, "", "from the second predicted frame in a row, the predicted motion is scaled by this"
+    )
     icp_iterations: int = param(8, "", "ICP iterations (3 DoF)", "II-B")
     icp_points: int = param(1500, "", "non-ground points subsampled for ICP")
     icp_max_distance: float = param(0.10, "m", "ICP correspondence gate")

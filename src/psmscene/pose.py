@@ -283,6 +283,7 @@ class PoseTracker:
         self._ref: _Reference | None = None
         self._pose = Pose2.identity()
         self._velocity = Pose2.identity()  # last per-frame motion (constant-motion model)
+        self._predicted_run = 0  # consecutive frames whose motion was predicted
         self._previous_delta = Pose2.identity()  # the motion before that
         self._previous_normal: np.ndarray | None = None
         self._started = False
@@ -394,9 +395,10 @@ class PoseTracker:
             self._pose = Pose2.identity()
         elif ref is None or ref.depth.shape != depth.shape or ref.camera != frame.camera:
             # nothing to track from (no frame with depth yet, or the camera changed)
-            pose = self._pose.compose(self._velocity)
-            estimate = PoseEstimate(pose, self._velocity, predicted=True, quality=LOST)
-            self._advance(estimate.delta, pose)
+            motion = self._prediction()
+            pose = self._pose.compose(motion)
+            estimate = PoseEstimate(pose, motion, predicted=True, quality=LOST)
+            self._advance(motion, pose, True)
         else:
             estimate = self._estimate(frame, ref, grey, local_from_camera, depth, target)
             if normal_change > cfg.poor_normal_change and estimate.quality == GOOD:
@@ -407,10 +409,19 @@ class PoseTracker:
             self._ref = _Reference(grey, corners, depth, frame.camera, target, self._pose)
         return estimate
 
-    def _advance(self, delta: Pose2, pose: Pose2) -> None:
+    def _prediction(self) -> Pose2:
+        """Constant motion (paper footnote 2); damped from the second predicted frame on."""
+        if self._predicted_run == 0:
+            return self._velocity
+        f = self.cfg.prediction_decay
+        v = self._velocity
+        return Pose2(v.x * f, v.y * f, v.theta * f)
+
+    def _advance(self, delta: Pose2, pose: Pose2, predicted: bool) -> None:
         self._previous_delta = self._velocity
         self._velocity = delta
         self._pose = pose
+        self._predicted_run = self._predicted_run + 1 if predicted else 0
 
     def _estimate(
         self,
@@ -423,7 +434,7 @@ class PoseTracker:
     ) -> PoseEstimate:
         cfg = self.cfg
         # constant-motion prediction of ref -> current (footnote 2)
-        prediction = ref.pose.inverse().compose(self._pose.compose(self._velocity))
+        prediction = ref.pose.inverse().compose(self._pose.compose(self._prediction()))
 
         uv0, uv1 = self._tracks(ref, grey)
         correspondences = len(uv0)
@@ -472,7 +483,13 @@ class PoseTracker:
                     uv0[m], z0[m], ref.camera, ref_lfc, sig0[m], cfg.klt_sigma, cfg.track_sigma
                 ),
             )
-        source, source_depth = source_from_target(target, cfg.icp_points)
+        # Many tracks, none fitting a 3-DoF motion: the model fails (hand-held roll/pitch),
+        # and ICP from a guess would only wander; keep the prediction.
+        contradicted = predicted and n_lifted >= cfg.min_correspondences
+        if contradicted:
+            source, source_depth = np.empty((0, 3)), np.empty(0)
+        else:
+            source, source_depth = source_from_target(target, cfg.icp_points)
         result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
         delta_ref = result.delta if result.refined else initial
         pose = ref.pose.compose(delta_ref)
@@ -481,7 +498,7 @@ class PoseTracker:
 
         quality = GOOD
         if predicted:
-            quality = POOR if icp_used else LOST
+            quality = POOR if icp_used or contradicted else LOST
         elif fit is not None:
             tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers])
             if (
@@ -491,7 +508,7 @@ class PoseTracker:
                 or (icp_used and result.residual > cfg.poor_icp_residual)
             ):
                 quality = POOR
-        self._advance(delta, pose)
+        self._advance(delta, pose, predicted)
         return PoseEstimate(
             pose=pose,
             delta=delta,
