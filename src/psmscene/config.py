@@ -74,7 +74,7 @@ class PoseConfig:
         0.6, "", "tracks are carried to the next frame; below this share of max_corners, redetect"
     )
     min_depth: float = param(0.3, "m", "depth readings nearer than this are not used")
-    max_depth: float = param(6.0, "m", "depth readings farther than this are not used")
+    max_depth: float = param(8.0, "m", "depth readings farther than this are not used")
     depth_edge_ratio: float = param(
         0.03, "", "a track whose 3x3 depth spread exceeds this share of its depth is on an edge"
     )
@@ -85,6 +85,9 @@ class PoseConfig:
     )
     ransac_min_pair_distance: float = param(
         0.2, "m", "minimal-set pairs closer than this on the map are not sampled"
+    )
+    wide_baseline_features: int = param(
+        500, "", "KLT fails: ORB features matched instead (0 = constant motion at once)"
     )
     min_correspondences: int = param(
         10, "", "fewer inliers than this: constant-motion prediction", "II-B fn. 2"

@@ -248,6 +248,25 @@ class _Reference:
     pose: Pose2  # world_from_local of that frame
 
 
+@dataclass(slots=True)
+class _Matches:
+    """Matched pixels with depth at both ends, lifted to the two local frames, and the fit."""
+
+    uv0: np.ndarray
+    uv1: np.ndarray
+    z0: np.ndarray
+    z1: np.ndarray
+    sig0: np.ndarray
+    sig1: np.ndarray
+    src: np.ndarray  # current local frame
+    dst: np.ndarray  # reference local frame
+    fit: RansacResult | None
+
+    @property
+    def inliers(self) -> int:
+        return int(self.fit.inliers.sum()) if self.fit is not None else 0
+
+
 class PoseTracker:
     """Stateful 3-DoF tracker: ``track(frame, ground, points)`` once per frame (paper II-B).
 
@@ -423,6 +442,53 @@ class PoseTracker:
         self._pose = pose
         self._predicted_run = self._predicted_run + 1 if predicted else 0
 
+    def _match_fit(
+        self,
+        uv0: np.ndarray,
+        uv1: np.ndarray,
+        ref: _Reference,
+        frame: Frame,
+        depth: np.ndarray,
+        local_from_camera: np.ndarray,
+    ) -> _Matches:
+        """Lift matched pixels (ref, current) to both local frames and RANSAC a 3-DoF fit."""
+        cfg = self.cfg
+        z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        z1 = sample_depth(depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        ok = np.isfinite(z0) & np.isfinite(z1)
+        uv0, uv1, z0, z1 = uv0[ok], uv1[ok], z0[ok], z1[ok]
+        dst = to_local(lift(uv0, z0, ref.camera), ref.target.local_from_camera)
+        src = to_local(lift(uv1, z1, frame.camera), local_from_camera)
+        sig0, sig1 = self._sigma_z(z0), self._sigma_z(z1)
+        fit = None
+        if len(src) >= 2:
+            thresholds = cfg.ransac_threshold + cfg.ransac_threshold_per_m2 * (z0**2 + z1**2) / 2
+            fit = ransac_rigid_2d(
+                src,
+                dst,
+                thresholds,
+                cfg.ransac_iterations,
+                cfg.ransac_min_pair_distance,
+                self._rng,
+                1.0 / (sig0**2 + sig1**2 + cfg.track_sigma**2),
+            )
+        return _Matches(uv0, uv1, z0, z1, sig0, sig1, src, dst, fit)
+
+    def _orb_matches(self, grey0: np.ndarray, grey1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mutual-best ORB matches between two tracking images; (uv0, uv1) at full res."""
+        orb = cv2.ORB_create(self.cfg.wide_baseline_features)
+        k0, d0 = orb.detectAndCompute(grey0, None)
+        k1, d1 = orb.detectAndCompute(grey1, None)
+        empty = np.empty((0, 2))
+        if d0 is None or d1 is None or len(k0) < 2 or len(k1) < 2:
+            return empty, empty
+        matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(d0, d1)
+        if not matches:
+            return empty, empty
+        uv0 = np.array([k0[m.queryIdx].pt for m in matches]) * self._scale
+        uv1 = np.array([k1[m.trainIdx].pt for m in matches]) * self._scale
+        return uv0, uv1
+
     def _estimate(
         self,
         frame: Frame,
@@ -438,29 +504,18 @@ class PoseTracker:
 
         uv0, uv1 = self._tracks(ref, grey)
         correspondences = len(uv0)
-        z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
-        z1 = sample_depth(depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
-        lifted = np.isfinite(z0) & np.isfinite(z1)
-        uv0, uv1, z0, z1 = uv0[lifted], uv1[lifted], z0[lifted], z1[lifted]
+        m = self._match_fit(uv0, uv1, ref, frame, depth, local_from_camera)
+        if m.inliers < cfg.min_correspondences and cfg.wide_baseline_features > 0:
+            # KLT lost the motion (too fast, or blur): match ORB descriptors instead
+            uv0w, uv1w = self._orb_matches(ref.grey, grey)
+            mw = self._match_fit(uv0w, uv1w, ref, frame, depth, local_from_camera)
+            if mw.inliers >= cfg.min_correspondences and mw.inliers > m.inliers:
+                m, correspondences = mw, len(uv0w)
+        fit, src, dst = m.fit, m.src, m.dst
+        uv0, uv1, z0, z1, sig0, sig1 = m.uv0, m.uv1, m.z0, m.z1, m.sig0, m.sig1
         ref_lfc = ref.target.local_from_camera
-        dst = to_local(lift(uv0, z0, ref.camera), ref_lfc)
-        src = to_local(lift(uv1, z1, frame.camera), local_from_camera)
         n_lifted = len(src)
-
-        fit = None
-        if n_lifted >= 2:
-            sig0, sig1 = self._sigma_z(z0), self._sigma_z(z1)
-            thresholds = cfg.ransac_threshold + cfg.ransac_threshold_per_m2 * (z0**2 + z1**2) / 2
-            fit = ransac_rigid_2d(
-                src,
-                dst,
-                thresholds,
-                cfg.ransac_iterations,
-                cfg.ransac_min_pair_distance,
-                self._rng,
-                1.0 / (sig0**2 + sig1**2 + cfg.track_sigma**2),
-            )
-        inliers = int(fit.inliers.sum()) if fit is not None else 0
+        inliers = m.inliers
         predicted = fit is None or inliers < cfg.min_correspondences
         initial = prediction if predicted or fit is None else fit.delta
 
