@@ -140,6 +140,13 @@ class PoseConfig:
     wide_baseline_features: int = param(
         500, "", "KLT fails: ORB features matched instead (0 = constant motion at once)"
     )
+    max_speed: float = param(
+        1.5, "m/s", "a fit moving the robot faster than this is rejected (constant motion used)"
+    )
+    max_turn_rate: float = param(3.0, "rad/s", "a fit turning faster than this is rejected")
+    min_frame_interval: float = param(
+        1.0 / 30.0, "s", "frame interval assumed for the limits when timestamps are closer"
+    )
     min_correspondences: int = param(
         10, "", "fewer inliers than this: constant-motion prediction", "II-B fn. 2"
     )

@@ -246,6 +246,7 @@ class _Reference:
     camera: CameraIntrinsics
     target: IcpTarget
     pose: Pose2  # world_from_local of that frame
+    timestamp: float  # seconds
 
 
 @dataclass(slots=True)
@@ -425,7 +426,9 @@ class PoseTracker:
 
         if bool((grid_depth > 0).any()):
             corners = self._corners(grey, depth)
-            self._ref = _Reference(grey, corners, depth, frame.camera, target, self._pose)
+            self._ref = _Reference(
+                grey, corners, depth, frame.camera, target, self._pose, float(frame.timestamp)
+            )
         return estimate
 
     def _prediction(self) -> Pose2:
@@ -441,6 +444,14 @@ class PoseTracker:
         self._velocity = delta
         self._pose = pose
         self._predicted_run = self._predicted_run + 1 if predicted else 0
+
+    def _plausible(self, delta: Pose2, dt: float) -> bool:
+        """Within what the robot can move in ``dt`` seconds (speed and turn-rate limits)."""
+        cfg = self.cfg
+        return (
+            math.hypot(delta.x, delta.y) <= cfg.max_speed * dt
+            and abs(delta.theta) <= cfg.max_turn_rate * dt
+        )
 
     def _match_fit(
         self,
@@ -516,7 +527,10 @@ class PoseTracker:
         ref_lfc = ref.target.local_from_camera
         n_lifted = len(src)
         inliers = m.inliers
-        predicted = fit is None or inliers < cfg.min_correspondences
+        dt = float(frame.timestamp) - ref.timestamp
+        dt = max(dt if math.isfinite(dt) else 0.0, cfg.min_frame_interval)
+        implausible = fit is not None and not self._plausible(fit.delta, dt)
+        predicted = fit is None or inliers < cfg.min_correspondences or implausible
         initial = prediction if predicted or fit is None else fit.delta
 
         tracks = None
@@ -547,12 +561,16 @@ class PoseTracker:
             source, source_depth = source_from_target(target, cfg.icp_points)
         result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
         delta_ref = result.delta if result.refined else initial
+        if not self._plausible(delta_ref, dt):
+            delta_ref, implausible = initial, True
         pose = ref.pose.compose(delta_ref)
         delta = self._pose.inverse().compose(pose)
         icp_used = result.matches >= cfg.icp_min_points
 
         quality = GOOD
-        if predicted:
+        if implausible:
+            quality = POOR
+        elif predicted:
             quality = POOR if icp_used or contradicted else LOST
         elif fit is not None:
             tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers])

@@ -139,7 +139,7 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
         f"(min {heights.min():.3f}, max {heights.max():.3f})",
         f"camera pitch deg    median {np.median(pitch):.2f}  roll median {np.median(roll):.2f}",
         f"constant-motion     {summary.count(lambda r: r.estimate.predicted)} frames "
-        "(too few KLT inliers)",
+        "(too few KLT inliers, or an implausible fit)",
         f"poor / lost         {summary.count(lambda r: r.estimate.quality == 'poor')} / "
         f"{summary.count(lambda r: r.estimate.quality == 'lost')} frames",
         f"path length m       {path_length(summary.trajectory().positions):.3f} (estimated)",
