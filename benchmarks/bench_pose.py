@@ -74,7 +74,7 @@ def rendered_sequence(n: int) -> Sequence:
 def folder_sequence(path: Path, n: int | None, cfg: Config) -> Sequence:
     from psmscene.ground import GroundEstimator
 
-    seq = open_sequence(path, max_depth=cfg.pose.max_depth)
+    seq = open_sequence(path)  # as `psmscene track` reads it
     count = len(seq) if n is None else min(n, len(seq))
     stage = GroundEstimator(cfg.ground, cfg.grid.stride)
     frames, grounds, points = [], [], []
@@ -106,13 +106,12 @@ def run_ours(
     return Trajectory(stamps, np.array(poses)), wall[1:], cpu[1:], counts
 
 
-def run_open3d(seq: Sequence, max_depth: float) -> tuple[Trajectory, list[float], list[float], int]:
+def run_open3d(seq: Sequence, init: str) -> tuple[Trajectory, list[float], list[float], int]:
     import open3d as o3d
 
     cam = seq.frames[0].camera
     intr = o3d.camera.PinholeCameraIntrinsic(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy)
-    option = o3d.pipelines.odometry.OdometryOption()
-    option.depth_max = max_depth
+    option = o3d.pipelines.odometry.OdometryOption()  # Open3D's defaults (depth 0..4 m)
     jac = o3d.pipelines.odometry.RGBDOdometryJacobianFromHybridTerm()
 
     def rgbd(frame: Frame):  # type: ignore[no-untyped-def]
@@ -120,7 +119,7 @@ def run_open3d(seq: Sequence, max_depth: float) -> tuple[Trajectory, list[float]
             o3d.geometry.Image(np.ascontiguousarray(frame.rgb)),
             o3d.geometry.Image(np.ascontiguousarray(frame.depth, dtype=np.float32)),
             depth_scale=1.0,
-            depth_trunc=max_depth,
+            depth_trunc=option.depth_max,
             convert_rgb_to_intensity=True,
         )
 
@@ -133,8 +132,9 @@ def run_open3d(seq: Sequence, max_depth: float) -> tuple[Trajectory, list[float]
     for frame in seq.frames[1:]:
         w0, c0 = time.perf_counter(), time.process_time()
         current = rgbd(frame)
+        guess = motion if init == "previous" else np.eye(4)
         ok, trans, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
-            current, previous, intr, motion, jac, option
+            current, previous, intr, guess, jac, option
         )
         wall.append(time.perf_counter() - w0)
         cpu.append(time.process_time() - c0)
@@ -163,6 +163,12 @@ def main() -> None:
     ap.add_argument("seq", nargs="*", type=Path, help="TUM-layout folders (default: rendered)")
     ap.add_argument("--frames", type=int, default=None, help="first N frames of each sequence")
     ap.add_argument("--no-open3d", action="store_true", help="skip the Open3D peer")
+    ap.add_argument(
+        "--open3d-init",
+        choices=("identity", "previous"),
+        default="identity",
+        help="Open3D's initial motion: identity (its examples) or the previous motion",
+    )
     args = ap.parse_args()
     cv2.setNumThreads(1)
     cfg = Config()
@@ -182,7 +188,7 @@ def main() -> None:
             f"  ATE {ate(traj, seq.reference)}  predicted {counts['predicted']}, poor {counts['poor']}, lost {counts['lost']}"
         )
         if not args.no_open3d:
-            traj3, wall3, cpu3, fails = run_open3d(seq, cfg.pose.max_depth)
+            traj3, wall3, cpu3, fails = run_open3d(seq, args.open3d_init)
             print(
                 f"open3d hybrid   median {1e3 * np.median(wall3):6.2f} ms wall, {1e3 * np.median(cpu3):6.2f} ms cpu"
                 f"  ATE {ate(traj3, seq.reference)}  failures {fails}"

@@ -98,3 +98,26 @@ def test_missing_sequence_is_a_one_line_error(
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "nope" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_track_on_a_synthetic_scene_meets_the_ate_bound(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """End to end on psmscene.synth's corner scene (30 frames): ATE <= 3 cm, steps sane."""
+    cache = pytest.importorskip("psmscene.synth.cache", reason="psmscene.synth not merged yet")
+    from psmscene.ate import absolute_trajectory_error
+
+    seq = cache.cached_scene("corner", seed=0, frames=30)
+    out = tmp_path / "out"
+    assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    est = read_tum_trajectory(out / "trajectory.txt")
+    ref = read_tum_trajectory(seq / "groundtruth.txt")
+    assert absolute_trajectory_error(est, ref).rmse <= 0.03
+    for k in range(len(est) - 1):  # frame-to-frame: within 5 cm and 2 degrees
+        de = np.linalg.inv(est.poses[k]) @ est.poses[k + 1]
+        dr = np.linalg.inv(ref.poses[k]) @ ref.poses[k + 1]
+        d = np.linalg.inv(dr) @ de
+        angle = math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(d[:3, :3]) - 1) / 2))))
+        assert np.linalg.norm(d[:3, 3]) <= 0.05 and angle <= 2.0

@@ -140,6 +140,9 @@ class PoseConfig:
     wide_baseline_features: int = param(
         500, "", "KLT fails: ORB features matched instead (0 = constant motion at once)"
     )
+    wide_baseline_below: int = param(
+        50, "", "ORB matching only when fewer KLT tracks than this survive (KLT lost the motion)"
+    )
     max_speed: float = param(
         1.5, "m/s", "a fit moving the robot faster than this is rejected (constant motion used)"
     )

@@ -516,7 +516,11 @@ class PoseTracker:
         uv0, uv1 = self._tracks(ref, grey)
         correspondences = len(uv0)
         m = self._match_fit(uv0, uv1, ref, frame, depth, local_from_camera)
-        if m.inliers < cfg.min_correspondences and cfg.wide_baseline_features > 0:
+        if (
+            m.inliers < cfg.min_correspondences
+            and correspondences < cfg.wide_baseline_below
+            and cfg.wide_baseline_features > 0
+        ):
             # KLT lost the motion (too fast, or blur): match ORB descriptors instead
             uv0w, uv1w = self._orb_matches(ref.grey, grey)
             mw = self._match_fit(uv0w, uv1w, ref, frame, depth, local_from_camera)
