@@ -29,7 +29,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import cv2
 import numpy as np
 
-from psmscene.ate import absolute_trajectory_error
+from psmscene.ate import absolute_trajectory_error, associate_stamps
 from psmscene.camera import backproject
 from psmscene.config import Config
 from psmscene.frames import Frame, GroundPlane, world_from_camera
@@ -150,10 +150,19 @@ def run_open3d(seq: Sequence, init: str) -> tuple[Trajectory, list[float], list[
 
 
 def ate(traj: Trajectory, ref: Trajectory | None) -> str:
+    """ATE RMSE and the worst frame-to-frame error (translation, rotation) against ``ref``."""
     if ref is None:
         return "-"
     res = absolute_trajectory_error(traj, ref)
-    return f"{100.0 * res.rmse:.2f} cm"
+    ie, ir = associate_stamps(traj.timestamps, ref.timestamps)
+    est, gt = traj.poses[ie], ref.poses[ir]
+    worst_t = worst_r = 0.0
+    for k in range(len(est) - 1):
+        d = np.linalg.inv(np.linalg.inv(gt[k]) @ gt[k + 1]) @ (np.linalg.inv(est[k]) @ est[k + 1])
+        worst_t = max(worst_t, float(np.linalg.norm(d[:3, 3])))
+        cos = min(1.0, max(-1.0, (float(np.trace(d[:3, :3])) - 1.0) / 2.0))
+        worst_r = max(worst_r, math.degrees(math.acos(cos)))
+    return f"{100.0 * res.rmse:.2f} cm (worst step {100 * worst_t:.1f} cm {worst_r:.2f} deg)"
 
 
 def main() -> None:

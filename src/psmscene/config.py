@@ -164,7 +164,7 @@ class PoseConfig:
     )
     icp_min_points: int = param(50, "", "fewer ICP matches than this: no ICP terms")
     icp_plane_sigma: float = param(
-        0.01, "m", "model error of a point-to-plane residual (added to the depth noise)"
+        0.005, "m", "model error of a point-to-plane residual (added to the depth noise)"
     )
     icp_target_step: int = param(
         2, "cells", "the ICP target grid keeps every n-th working-grid cell"

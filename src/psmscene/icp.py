@@ -61,7 +61,7 @@ class IcpSettings:
     max_distance: float = 0.10  # m, correspondence gate
     min_horizontal: float = 0.5  # |n_xy| of a usable target normal
     min_points: int = 50
-    plane_sigma: float = 0.01  # m, model error of a point-to-plane residual
+    plane_sigma: float = 0.005  # m, model error of a point-to-plane residual
     depth_sigma: float = 0.0012  # m
     depth_sigma_per_m2: float = 0.0019  # m / m^2
     edge_ratio: float = 0.03
