@@ -1,12 +1,22 @@
 """The 3-DoF robot pose (x, y, theta) from sparse KLT tracks and ICP (paper II-B).
 
-Per frame t: Harris corners of frame t-1 are tracked into frame t by pyramidal KLT with a
-forward-backward check; both ends are lifted to 3-D with their frame's depth and moved into
-each frame's *local* frame with its ``GroundPlane.local_from_camera`` (paper II-A). The
-ground plane fixes height, pitch and roll, so what is left is a rotation about z and a
-translation in x-y: a 2-D weighted Procrustes fit inside RANSAC (minimal sets are pairs).
-Too few inliers: constant motion is assumed (paper footnote 2). The estimate is refined by
-3-DoF ICP on the non-ground points (psmscene.icp). ``pose_t = pose_{t-1} * delta_t``.
+Per frame t: Harris corners of frame t-1 are tracked into frame t by pyramidal KLT (on the
+half-resolution level by default) with a forward-backward check; both ends are lifted to 3-D
+with their frame's depth (bilinear, rejected on holes and depth edges) and moved into each
+frame's *local* frame with its ``GroundPlane.local_from_camera`` (paper II-A). The ground
+plane fixes height, pitch and roll, so what is left is a rotation about z and a translation
+in x-y: a 2-D weighted Procrustes fit inside RANSAC over minimal pairs (local z must agree
+too). The estimate is then refined by one 3-DoF Gauss-Newton solve (psmscene.icp) over the
+KLT inliers, each with the covariance of its two lifted ends, and point-to-plane ICP on the
+non-ground points. ``pose_t = pose_{t-1} * delta_t``.
+
+Fall-backs, in order: KLT keeps too few tracks (a fast turn) -> ORB descriptors are matched
+instead; still too few inliers, or a fit faster than the robot can move -> constant motion
+(paper footnote 2; damped from the second predicted frame in a row so a long outage does not
+run away), refined by ICP unless the tracks contradicted the 3-DoF model. ``quality`` is
+"poor" when the 3-DoF model does not explain the motion (few inliers, the best 6-DoF fit of
+the inliers tilts, large residuals, the ground normal turned) and "lost" when nothing
+measured the motion at all.
 """
 
 from __future__ import annotations
