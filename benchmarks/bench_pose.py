@@ -190,7 +190,9 @@ def main() -> None:
         traj, wall, cpu, counts = run_ours(seq, cfg)
         path_len = 0.0
         if seq.reference is not None:
-            path_len = float(np.linalg.norm(np.diff(seq.reference.positions, axis=0), axis=1).sum())
+            _, ir = associate_stamps(traj.timestamps, seq.reference.timestamps)
+            used = seq.reference.positions[np.sort(ir)]  # the reference over the frames run
+            path_len = float(np.linalg.norm(np.diff(used, axis=0), axis=1).sum())
         print(f"== {seq.name}: {len(seq.frames)} frames, reference path {path_len:.2f} m")
         print(
             f"psmscene pose   median {1e3 * np.median(wall):6.2f} ms wall, {1e3 * np.median(cpu):6.2f} ms cpu"
