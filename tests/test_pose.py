@@ -231,3 +231,22 @@ def test_changed_camera_does_not_raise() -> None:
     g = GroundPlane(ground.normal_camera, 0.8, ground.mask[::2, ::2].copy(), 2)
     est = tracker.track(small, g, backproject(small.depth, cam, 2))
     assert est.predicted and est.quality == "lost"
+
+
+def test_random_input_never_raises() -> None:
+    """Noise images, random depth holes and grounds, odd timestamps: always an estimate."""
+    rng = np.random.default_rng(3)
+    cam = CameraIntrinsics(160, 120, 130.0, 130.0, 79.5, 59.5)
+    tracker = PoseTracker()
+    for k in range(12):
+        rgb = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
+        depth = rng.uniform(0.2, 9.0, (120, 160)).astype(np.float32)
+        depth[rng.random((120, 160)) < rng.uniform(0, 1)] = 0.0
+        frame = Frame(k, str(k), float(rng.choice([0.0, 0.1 * k, -1.0])), rgb, depth, cam)
+        pts = backproject(depth, cam, 2)
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        ground = GroundPlane(normal, float(rng.uniform(0.1, 2)), rng.random((60, 80)) < 0.3, 2)
+        est = tracker.track(frame, ground, pts)
+        assert est.quality in ("good", "poor", "lost")
+        assert all(math.isfinite(v) for v in (est.pose.x, est.pose.y, est.pose.theta))
