@@ -122,7 +122,9 @@ class PoseConfig:
         1.0, "px", "max forward-backward KLT error (full resolution)"
     )
     redetect_fraction: float = param(
-        0.6, "", "tracks are carried to the next frame; below this share of max_corners, redetect"
+        0.6,
+        "",
+        "tracks are carried to the next frame; below this share of the last detection, redetect",
     )
     min_depth: float = param(0.3, "m", "depth readings nearer than this are not used")
     max_depth: float = param(8.0, "m", "depth readings farther than this are not used")

@@ -318,6 +318,7 @@ class PoseTracker:
         self._previous_normal: np.ndarray | None = None
         self._started = False
         self._carried: np.ndarray | None = None  # tracked corners to reuse in the next frame
+        self._detected = 0  # corners found by the last detection
         self._rng = np.random.default_rng(self.cfg.seed)
 
     @property
@@ -347,7 +348,8 @@ class PoseTracker:
         """Harris corners where there is depth; tracked ones are reused while enough remain."""
         cfg = self.cfg
         carried = self._carried
-        if carried is not None and len(carried) >= cfg.redetect_fraction * cfg.max_corners:
+        enough = cfg.redetect_fraction * min(cfg.max_corners, self._detected)
+        if carried is not None and len(carried) > 0 and len(carried) >= enough:
             return carried
         step = int(self._scale)
         valid = (depth[::step, ::step] > 0).astype(np.uint8)
@@ -364,7 +366,9 @@ class PoseTracker:
             k=cfg.harris_k,
         )
         if pts is None:
+            self._detected = 0
             return np.empty((0, 1, 2), np.float32)
+        self._detected = len(pts)
         return pts.astype(np.float32).reshape(-1, 1, 2)
 
     def _tracks(self, ref: _Reference, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
