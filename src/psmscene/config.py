@@ -108,18 +108,97 @@ class GroundConfig:
 class PoseConfig:
     """3-DoF robot pose from KLT tracks and ICP (paper II-B)."""
 
-    max_corners: int = param(300, "", "Harris corners detected per frame")
+    max_corners: int = param(300, "", "Harris corners detected per frame", "II-B")
     corner_quality: float = param(0.01, "", "goodFeaturesToTrack quality level")
-    corner_min_distance: float = param(8.0, "px", "minimum spacing of corners")
-    klt_window: int = param(21, "px", "KLT window side")
+    corner_min_distance: float = param(8.0, "px", "minimum spacing of corners (full resolution)")
+    harris_k: float = param(0.04, "", "Harris detector free parameter k")
+    track_half_resolution: bool = param(
+        True, "", "detect and track on the half-resolution pyramid level (faster)"
+    )
+    klt_window: int = param(9, "px", "KLT window side (at the tracking resolution)")
     klt_levels: int = param(3, "", "KLT pyramid levels")
-    forward_backward_max: float = param(1.0, "px", "max forward-backward KLT error")
+    klt_iterations: int = param(10, "", "KLT iterations per pyramid level")
+    forward_backward_max: float = param(
+        1.0, "px", "max forward-backward KLT error (full resolution)"
+    )
+    redetect_fraction: float = param(
+        0.6,
+        "",
+        "tracks are carried to the next frame; below this share of the last detection, redetect",
+    )
+    min_depth: float = param(0.3, "m", "depth readings nearer than this are not used")
+    max_depth: float = param(8.0, "m", "depth readings farther than this are not used")
+    depth_edge_ratio: float = param(
+        0.03, "", "a track whose 3x3 depth spread exceeds this share of its depth is on an edge"
+    )
     ransac_iterations: int = param(100, "", "RANSAC iterations of the 3-DoF rigid fit")
     ransac_threshold: float = param(0.04, "m", "inlier distance of a correspondence")
-    min_correspondences: int = param(10, "", "fewer inliers than this: constant-motion prediction")
-    icp_iterations: int = param(8, "", "ICP iterations (3 DoF)")
+    ransac_threshold_per_m2: float = param(
+        0.005, "m/m^2", "extra inlier tolerance per squared metre of depth (sensor noise)"
+    )
+    ransac_min_pair_distance: float = param(
+        0.2, "m", "minimal-set pairs closer than this on the map are not sampled"
+    )
+    wide_baseline_features: int = param(
+        500, "", "KLT fails: ORB features matched instead (0 = constant motion at once)"
+    )
+    wide_baseline_below: int = param(
+        50, "", "ORB matching only when fewer KLT tracks than this survive (KLT lost the motion)"
+    )
+    max_speed: float = param(
+        1.5, "m/s", "a fit moving the robot faster than this is rejected (constant motion used)"
+    )
+    max_turn_rate: float = param(3.0, "rad/s", "a fit turning faster than this is rejected")
+    min_frame_interval: float = param(
+        1.0 / 30.0, "s", "frame interval assumed for the limits when timestamps are closer"
+    )
+    min_correspondences: int = param(
+        10, "", "fewer inliers than this: constant-motion prediction", "II-B fn. 2"
+    )
+    prediction_decay: float = param(
+        0.5, "", "from the second predicted frame in a row, the predicted motion is scaled by this"
+    )
+    icp_iterations: int = param(8, "", "ICP iterations (3 DoF)", "II-B")
     icp_points: int = param(1500, "", "non-ground points subsampled for ICP")
     icp_max_distance: float = param(0.10, "m", "ICP correspondence gate")
+    icp_min_horizontal: float = param(
+        0.5, "", "ICP uses points whose normal's horizontal part is at least this (walls)"
+    )
+    icp_min_points: int = param(50, "", "fewer ICP matches than this: no ICP terms")
+    icp_plane_sigma: float = param(
+        0.005, "m", "model error of a point-to-plane residual (added to the depth noise)"
+    )
+    icp_target_step: int = param(
+        2, "cells", "the ICP target grid keeps every n-th working-grid cell"
+    )
+    icp_smooth: int = param(3, "cells", "box side of the ICP target's point smoothing")
+    icp_normal_span: int = param(2, "cells", "target cells either side for a target normal")
+    icp_planarity: float = param(
+        0.3, "", "sine of the largest bend at a target normal (creases are left out)"
+    )
+    icp_degenerate_ratio: float = param(
+        1e-3, "", "ICP Hessian directions weaker than this share of the strongest are not updated"
+    )
+    depth_sigma: float = param(0.0012, "m", "depth noise at zero range (Kinect-like model)")
+    depth_sigma_per_m2: float = param(0.0019, "m/m^2", "depth noise growth per squared metre")
+    klt_sigma: float = param(0.3, "px", "KLT position noise (full resolution)")
+    track_sigma: float = param(
+        0.002, "m", "extra map noise of a lifted track (ground-plane error, discretisation)"
+    )
+    poor_tilt: float = param(
+        0.0175, "rad", "6-DoF fit of the inliers tilts more than this: the 3-DoF model fails"
+    )
+    poor_normal_change: float = param(
+        0.035, "rad", "ground normal turned more than this since the previous frame: poor"
+    )
+    poor_inlier_fraction: float = param(
+        0.3, "", "fewer RANSAC inliers than this share of the tracks: poor"
+    )
+    poor_icp_residual: float = param(0.03, "m", "ICP RMS residual above this: poor")
+    poor_residual: float = param(
+        3.0, "sigma", "RMS inlier residual in units of the depth-noise model above this: poor"
+    )
+    seed: int = param(0, "", "seed of the RANSAC and subsampling generator")
 
 
 @dataclass

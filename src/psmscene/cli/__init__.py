@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "score": "psmscene.cli.score",
     "run": "psmscene.cli.run",
     "demo": "psmscene.cli.demo",
+    "track": "psmscene.cli.track",
 }
 
 
