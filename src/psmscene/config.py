@@ -91,6 +91,33 @@ class FeatureConfig:
     min_point_set_points: int = param(
         100, "px (full res)", "clusters of more points form point-set features", "II-D"
     )
+    # --- per-frame extraction (features/extract.py) ---
+    cell_full_extent: float = param(
+        0.3, "m", "a map cell whose points span this much height gets its full count weight"
+    )
+    min_cell_extent: float = param(
+        0.06, "m", "map cells spanning less height (horizontal surfaces) are not line input"
+    )
+    ceiling_bin: float = param(0.02, "m", "height histogram bin of the ceiling detector")
+    ceiling_min_share: float = param(
+        0.3, "", "share of the points above the camera in one height peak to call it ceiling"
+    )
+    ceiling_min_points: int = param(
+        2000, "px (full res)", "fewer points above the camera: no ceiling detection"
+    )
+    ceiling_prominence: float = param(
+        3.0, "", "the ceiling peak must hold this many times the points just below / above it"
+    )
+    ceiling_tolerance: float = param(0.06, "m", "points this far below the ceiling are ceiling")
+    merge_angle: float = param(0.035, "rad", "collinear segments: max angle between them")
+    merge_offset: float = param(0.05, "m", "collinear segments: max end distance to the other")
+    merge_max_free: float = param(
+        0.1, "", "a gap with more of its bearings seen through (free space) keeps segments apart"
+    )
+    merge_min_covered: float = param(
+        0.6, "", "share of a gap's bearings that must be occluded (or on the wall) to merge"
+    )
+    cluster_connectivity: int = param(8, "", "image neighbours linked by clustering: 4 or 8")
 
 
 @dataclass

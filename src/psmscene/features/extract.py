@@ -1,0 +1,706 @@
+"""Per-frame feature extraction: vertical-plane and point-set features (paper II-D, Fig. 3).
+
+:func:`extract_features` assigns every valid pixel of the working grid exactly one
+:class:`~psmscene.frames.PixelKind`:
+
+1. **GROUND**: the ground stage's mask, plus the pixels it missed whose local height is
+   within ``min_height`` of the plane, above or below (``|z| <= min_height``): they are
+   explained by the ground plane within its tolerance. Points farther below the plane
+   (a step down, a reflection) are *not* ground: they stay in the pool below.
+2. **CEILING**: local height above ``max_height``; or, when a ceiling lower than that is in
+   view (a peak of the height histogram of the points more than ``ceiling_margin``
+   above the camera, 6 cm wide, holding ``ceiling_min_share`` of them and
+   ``ceiling_prominence`` times the points of the windows just below and above it: a
+   plane at one height, not the band of a wall cut by the top of the view), at or above
+   that peak less ``ceiling_tolerance``.
+3. **VERTICAL**: the rest go to the ground-plane map in the *world* frame (x, y of
+   ``world_from_camera``; height z is the local height). They are binned into
+   ``map_cell`` cells. A cell's weight is its point count times
+   ``min(1, extent / cell_full_extent)`` with ``extent = sqrt(12 var(z))`` (the height
+   span of a uniform stack): walls stack many points over a large height, a box top puts
+   a few points at one height in each cell. Cells with fewer than ``min_cell_points``
+   points or an extent below ``min_cell_extent`` are not fed to J-linkage
+   (:func:`psmscene.features.jlinkage.fit_line_segments`, run on the cells' mean x, y).
+   Collinear segments of the frame are then merged (:func:`merge_collinear`) when the gap
+   between them is at most ``max_segment_gap`` or *occluded*, and kept apart when free
+   space is seen through it. A pixel belongs to a segment when its map point lies within
+   the line inlier distance (``line_inlier_distance + line_inlier_distance_per_m2 r^2``,
+   r = range from the camera on the map, as in J-linkage) of the line and within the
+   segment's extent plus one cell; a pixel near two segments (a corner) goes to the nearer
+   line. Each feature's line is refitted (total least squares) on its pixels' map points;
+   its endpoints are the extreme projections of those points. Features shorter than
+   ``min_segment_length`` after that give their pixels back.
+4. **POINT_SET / NOISE**: the remaining pixels are clustered on the image grid
+   (:func:`psmscene.features.clusters.cluster_grid`, ``cluster_distance``). A cluster of n
+   working-grid points stands for ``n * stride**2`` full-resolution pixels; when that is
+   more than ``min_point_set_points`` (the paper's 100) it is a point-set feature
+   c = (x, y, P), (x, y) the map projection of the 3-D mean; the rest are NOISE.
+
+The world frame of the features is the one of ``world_from_camera``: with an identity
+robot pose it is the frame's local frame.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from psmscene.config import Config, FeatureConfig
+from psmscene.features.clusters import cluster_grid, full_resolution_count
+from psmscene.features.jlinkage import JLinkageParams, fit_line_segments
+from psmscene.frames import (
+    FrameFeatures,
+    GroundPlane,
+    PixelKind,
+    PointSetFeature,
+    VerticalPlaneFeature,
+)
+from psmscene.geometry import angle_difference, normalize_line
+
+__all__ = ["MapSegment", "extract_features", "jlinkage_params", "merge_collinear"]
+
+_MAX_DENSE_CELLS = 4_000_000  # larger map extents use np.unique instead of a dense grid
+
+
+def jlinkage_params(fc: FeatureConfig) -> JLinkageParams:
+    """The J-linkage parameters of a feature config."""
+    try:
+        return JLinkageParams.from_config(fc)
+    except AttributeError:  # J-linkage fields not in this config yet: its defaults
+        return JLinkageParams(
+            inlier_distance=fc.line_inlier_distance,
+            samples=fc.jlinkage_samples,
+            neighbour_scale=fc.jlinkage_neighbour_scale,
+            min_segment_length=fc.min_segment_length,
+            max_segment_gap=fc.max_segment_gap,
+        )
+
+
+@dataclass(slots=True)
+class MapSegment:
+    """A line segment on the map during extraction: line, extent and its map cells."""
+
+    alpha: float
+    d: float
+    t0: float  # along-line extent, geometry.along_line coordinates
+    t1: float
+    cells: np.ndarray  # indices into the cell arrays (J-linkage input)
+    weight: float
+
+    def endpoints(self) -> tuple[np.ndarray, np.ndarray]:
+        n = np.array([math.cos(self.alpha), math.sin(self.alpha)])
+        u = np.array([-n[1], n[0]])
+        return self.d * n + self.t0 * u, self.d * n + self.t1 * u
+
+
+def _tls(xy: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float]:
+    """Weighted total-least-squares line (alpha, d), normalised."""
+    p = np.asarray(xy, dtype=np.float64)
+    ww = np.ones(len(p)) if w is None else np.asarray(w, dtype=np.float64)
+    sw = float(ww.sum())
+    m = (ww @ p) / sw
+    q = p - m
+    c = (q * ww[:, None]).T @ q / sw
+    major = 0.5 * math.atan2(2.0 * c[0, 1], c[0, 0] - c[1, 1])
+    alpha = major + 0.5 * math.pi
+    d = m[0] * math.cos(alpha) + m[1] * math.sin(alpha)
+    return normalize_line(alpha, float(d))
+
+
+def _along(alpha: float, xy: np.ndarray) -> np.ndarray:
+    return -xy[:, 0] * math.sin(alpha) + xy[:, 1] * math.cos(alpha)
+
+
+def _segment_from_cells(cells: np.ndarray, cell_xy: np.ndarray, cell_w: np.ndarray) -> MapSegment:
+    alpha, d = _tls(cell_xy[cells], cell_w[cells])
+    t = _along(alpha, cell_xy[cells])
+    return MapSegment(alpha, d, float(t.min()), float(t.max()), cells, float(cell_w[cells].sum()))
+
+
+class _FreeSpace:
+    """Occlusion evidence on the map for the gaps between collinear segments.
+
+    Every valid pixel of the frame is a ray from the camera to its map point. Seen along
+    one bearing, a gap of a wall line is *free* when points lie beyond the line (the floor
+    or a room behind an opening), *covered* when non-ground points lie on the line (the
+    wall is there, too sparse to be a feature) or in front of it (an occluder).
+    """
+
+    def __init__(
+        self,
+        cam_xy: np.ndarray,
+        xy: np.ndarray,
+        is_ground: np.ndarray,
+        tolerance: Any,
+    ) -> None:
+        self.cam = np.asarray(cam_xy, dtype=np.float64)
+        self.xy = xy
+        self.is_ground = is_ground
+        self.tolerance = tolerance  # callable: range (m) -> tolerance (m)
+
+    def covered_share(
+        self, alpha: float, d: float, g0: float, g1: float, bins: int
+    ) -> tuple[float, float]:
+        """(free share, covered share) of ``bins`` bearings across the gap [g0, g1]."""
+        n = np.array([math.cos(alpha), math.sin(alpha)])
+        u = np.array([-n[1], n[0]])
+        e0 = d * n + g0 * u - self.cam
+        e1 = d * n + g1 * u - self.cam
+        d_rel = d - float(n @ self.cam)  # signed distance of the camera's side
+        cross01 = e0[0] * e1[1] - e0[1] * e1[0]
+        if abs(d_rel) < 1e-6 or abs(cross01) < 1e-12:
+            return 1.0, 0.0  # camera on the line: nothing can be decided
+        if cross01 < 0:
+            e0, e1 = e1, e0
+        v = self.xy - self.cam.astype(self.xy.dtype)
+        c0 = e0[0] * v[:, 1] - e0[1] * v[:, 0]
+        c1 = v[:, 0] * e1[1] - v[:, 1] * e1[0]
+        inside = np.flatnonzero((c0 >= 0) & (c1 >= 0))
+        if inside.size == 0:
+            return 0.0, 0.0
+        vv = v[inside].astype(np.float64)
+        b0 = math.atan2(e0[1], e0[0])
+        span = math.atan2(abs(cross01), float(e0 @ e1))
+        beta = np.arctan2(vv[:, 1], vv[:, 0])
+        rel = np.mod(beta - b0, 2.0 * math.pi)
+        k = np.minimum((rel / span * bins).astype(np.int64), bins - 1)
+        r = np.hypot(vv[:, 0], vv[:, 1])
+        cos_inc = (vv @ n) / np.maximum(r, 1e-9)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r_line = d_rel / cos_inc  # range at which this bearing meets the line
+        ok = r_line > 0
+        tol = self.tolerance(r_line)
+        ground = self.is_ground[inside]
+        free = ok & (r > r_line + tol)
+        on = ok & ~ground & (np.abs(r - r_line) <= tol)
+        front = ok & ~ground & (r < r_line - tol)
+        n_free = np.bincount(k[free], minlength=bins) > 0
+        n_on = np.bincount(k[on], minlength=bins) > 0
+        n_front = np.bincount(k[front], minlength=bins) > 0
+        is_free = n_free & ~n_on
+        is_cov = n_on | (n_front & ~n_free)
+        return float(is_free.mean()), float(is_cov.mean())
+
+
+def merge_collinear(
+    segments: list[MapSegment],
+    cell_xy: np.ndarray,
+    cell_w: np.ndarray,
+    free_space: _FreeSpace | None,
+    fc: FeatureConfig,
+) -> list[MapSegment]:
+    """Merge collinear segments of one frame whose gap is small or occluded (module doc 3).
+
+    Two segments are collinear when their angles differ by at most ``merge_angle`` and each
+    one's ends lie within ``merge_offset`` of the other's line. Their gap (along the
+    heavier one's line) is bridged when it is at most ``max_segment_gap``, or when, over
+    the bearings from the camera across the gap, at most ``merge_max_free`` see through
+    it and at least ``merge_min_covered`` are occluded or see the line itself.
+    """
+    segs = sorted(segments, key=lambda s: -s.weight)
+    merged = True
+    while merged and len(segs) > 1:
+        merged = False
+        for i in range(len(segs)):
+            for j in range(i + 1, len(segs)):
+                a, b = segs[i], segs[j]
+                if angle_difference(a.alpha, b.alpha) > fc.merge_angle:
+                    continue
+                if not _ends_near(a, b, fc.merge_offset) or not _ends_near(b, a, fc.merge_offset):
+                    continue
+                tb = _along(a.alpha, np.stack(b.endpoints()))
+                lo, hi = float(tb.min()), float(tb.max())
+                if lo >= a.t1:
+                    g0, g1 = a.t1, lo
+                elif hi <= a.t0:
+                    g0, g1 = hi, a.t0
+                else:
+                    g0 = g1 = 0.0  # they overlap along the line
+                gap = g1 - g0
+                join = gap <= fc.max_segment_gap
+                if not join and free_space is not None:
+                    bins = max(2, math.ceil(gap / fc.map_cell))
+                    free, covered = free_space.covered_share(a.alpha, a.d, g0, g1, bins)
+                    join = free <= fc.merge_max_free and covered >= fc.merge_min_covered
+                if join:
+                    cells = np.concatenate([a.cells, b.cells])
+                    segs[i] = _segment_from_cells(cells, cell_xy, cell_w)
+                    del segs[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return segs
+
+
+def _ends_near(a: MapSegment, b: MapSegment, offset: float) -> bool:
+    ends = np.stack(b.endpoints())
+    res = ends[:, 0] * math.cos(a.alpha) + ends[:, 1] * math.sin(a.alpha) - a.d
+    return bool(np.all(np.abs(res) <= offset))
+
+
+@nb.njit(cache=True)
+def _classify(
+    points: np.ndarray,
+    valid: np.ndarray,
+    mask: np.ndarray,
+    lz: np.ndarray,
+    wfc: np.ndarray,
+    min_height: float,
+    max_height: float,
+    kind: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One pass over the grid (module doc 1-2): paints GROUND / CEILING into ``kind``.
+
+    Returns, for every valid pixel, its world map point ``xy_all`` (N, 2) and whether it is
+    ground; and for the pool (neither): flat pixel index, world point (M, 3), local height.
+    """
+    h, w = valid.shape
+    n = 0
+    for r in range(h):
+        for c in range(w):
+            if valid[r, c]:
+                n += 1
+    xy_all = np.empty((n, 2), dtype=np.float32)
+    is_ground = np.zeros(n, dtype=np.bool_)
+    pidx = np.empty(n, dtype=np.int64)
+    pworld = np.empty((n, 3), dtype=np.float32)
+    pz = np.empty(n, dtype=np.float32)
+    k = 0
+    m = 0
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                continue
+            x = points[r, c, 0]
+            y = points[r, c, 1]
+            q = points[r, c, 2]
+            zz = lz[0] * x + lz[1] * y + lz[2] * q + lz[3]
+            wx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2] * q + wfc[0, 3]
+            wy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q + wfc[1, 3]
+            xy_all[k, 0] = wx
+            xy_all[k, 1] = wy
+            if mask[r, c] or abs(zz) <= min_height:
+                kind[r * w + c] = 1  # PixelKind.GROUND
+                is_ground[k] = True
+            elif zz > max_height:
+                kind[r * w + c] = 2  # PixelKind.CEILING
+            else:
+                pidx[m] = r * w + c
+                pworld[m, 0] = wx
+                pworld[m, 1] = wy
+                pworld[m, 2] = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2] * q + wfc[2, 3]
+                pz[m] = zz
+                m += 1
+            k += 1
+    return xy_all, is_ground, pidx[:m], pworld[:m], pz[:m]
+
+
+@nb.njit(cache=True)
+def _bin_cells(
+    world: np.ndarray, z: np.ndarray, cell: float, max_cells: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Map cells of points: (cell of each point, count, mean x, mean y, var z) per cell.
+
+    Cells are numbered in order of first appearance; an empty ``cell_of`` means the map
+    is too large for the dense index (more than ``max_cells`` cells).
+    """
+    m = world.shape[0]
+    inv = 1.0 / cell
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for i in range(m):
+        x0 = min(x0, world[i, 0])
+        x1 = max(x1, world[i, 0])
+        y0 = min(y0, world[i, 1])
+        y1 = max(y1, world[i, 1])
+    i0 = math.floor(x0 * inv)
+    j0 = math.floor(y0 * inv)
+    nx = int(math.floor(x1 * inv) - i0) + 1
+    ny = int(math.floor(y1 * inv) - j0) + 1
+    if nx * ny > max_cells:
+        e = np.zeros(0)
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), e, e, e
+    grid = np.full(nx * ny, -1, dtype=np.int64)
+    cell_of = np.empty(m, dtype=np.int64)
+    count = np.zeros(m, dtype=np.int64)
+    sx = np.zeros(m)
+    sy = np.zeros(m)
+    sz = np.zeros(m)
+    szz = np.zeros(m)
+    zref = 0.0
+    for i in range(m):
+        zref += z[i]
+    zref /= max(m, 1)
+    k = 0
+    for i in range(m):
+        key = (math.floor(world[i, 1] * inv) - j0) * nx + (math.floor(world[i, 0] * inv) - i0)
+        c = grid[key]
+        if c < 0:
+            c = k
+            grid[key] = k
+            k += 1
+        cell_of[i] = c
+        count[c] += 1
+        sx[c] += world[i, 0]
+        sy[c] += world[i, 1]
+        dz = z[i] - zref
+        sz[c] += dz
+        szz[c] += dz * dz
+    count = count[:k]
+    mx = sx[:k] / count
+    my = sy[:k] / count
+    mz = sz[:k] / count
+    var = np.maximum(szz[:k] / count - mz * mz, 0.0)
+    return cell_of, count, mx, my, var
+
+
+@nb.njit(cache=True)
+def _assign(
+    world: np.ndarray,
+    cam_x: float,
+    cam_y: float,
+    base: float,
+    per_m2: float,
+    segs: np.ndarray,
+) -> np.ndarray:
+    """Segment of each point: the nearest line within its threshold and extent, else -1.
+
+    ``segs`` rows are (cos alpha, sin alpha, d, t_lo, t_hi); the threshold of a point is
+    ``base + per_m2 * r^2`` with r its map range from the camera.
+    """
+    m = world.shape[0]
+    s_n = segs.shape[0]
+    out = np.full(m, -1, dtype=np.int64)
+    for i in range(m):
+        x = world[i, 0]
+        y = world[i, 1]
+        best = base + per_m2 * ((x - cam_x) ** 2 + (y - cam_y) ** 2)
+        for s in range(s_n):
+            c = segs[s, 0]
+            sn = segs[s, 1]
+            res = abs(x * c + y * sn - segs[s, 2])
+            if res <= best:
+                t = -x * sn + y * c
+                if segs[s, 3] <= t <= segs[s, 4]:
+                    best = res
+                    out[i] = s
+    return out
+
+
+@nb.njit(cache=True)
+def _fit_groups(world: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
+    """Per label 0..n-1: (count, alpha, d, t_min, t_max) of the TLS line of its x, y.
+
+    alpha is the raw normal angle (not normalised); t is along (-sin alpha, cos alpha).
+    """
+    out = np.zeros((n, 5))
+    cnt = np.zeros(n)
+    sx = np.zeros(n)
+    sy = np.zeros(n)
+    for i in range(labels.shape[0]):
+        lab = labels[i]
+        if lab >= 0:
+            cnt[lab] += 1.0
+            sx[lab] += world[i, 0]
+            sy[lab] += world[i, 1]
+    mx = sx / np.maximum(cnt, 1.0)
+    my = sy / np.maximum(cnt, 1.0)
+    cxx = np.zeros(n)
+    cxy = np.zeros(n)
+    cyy = np.zeros(n)
+    for i in range(labels.shape[0]):
+        lab = labels[i]
+        if lab >= 0:
+            dx = world[i, 0] - mx[lab]
+            dy = world[i, 1] - my[lab]
+            cxx[lab] += dx * dx
+            cxy[lab] += dx * dy
+            cyy[lab] += dy * dy
+    for s in range(n):
+        alpha = 0.5 * math.atan2(2.0 * cxy[s], cxx[s] - cyy[s]) + 0.5 * math.pi
+        out[s, 0] = cnt[s]
+        out[s, 1] = alpha
+        out[s, 2] = mx[s] * math.cos(alpha) + my[s] * math.sin(alpha)
+        out[s, 3] = np.inf
+        out[s, 4] = -np.inf
+    sa = np.sin(out[:, 1])
+    ca = np.cos(out[:, 1])
+    for i in range(labels.shape[0]):
+        lab = labels[i]
+        if lab >= 0:
+            t = -world[i, 0] * sa[lab] + world[i, 1] * ca[lab]
+            out[lab, 3] = min(out[lab, 3], t)
+            out[lab, 4] = max(out[lab, 4], t)
+    return out
+
+
+@nb.njit(cache=True)
+def _group(labels: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Counting sort of labels 0..n-1 (others ignored): (order, starts (n + 1))."""
+    starts = np.zeros(n + 1, dtype=np.int64)
+    for lab in labels:
+        if 0 <= lab < n:
+            starts[lab + 1] += 1
+    for i in range(n):
+        starts[i + 1] += starts[i]
+    pos = starts[:n].copy()
+    order = np.empty(starts[n], dtype=np.int64)
+    for i in range(labels.shape[0]):
+        lab = labels[i]
+        if 0 <= lab < n:
+            order[pos[lab]] = i
+            pos[lab] += 1
+    return order, starts
+
+
+@nb.njit(cache=True)
+def _paint(
+    kind: np.ndarray,
+    feature: np.ndarray,
+    pidx: np.ndarray,
+    labels: np.ndarray,
+    labelled: int,
+    unlabelled: int,
+) -> None:
+    """kind[pidx] = labelled where labels >= 0 (feature = label), else unlabelled (if > 0)."""
+    for i in range(pidx.shape[0]):
+        if labels[i] >= 0:
+            kind[pidx[i]] = labelled
+            feature[pidx[i]] = labels[i]
+        elif unlabelled > 0:
+            kind[pidx[i]] = unlabelled
+
+
+def _map_cells_sparse(
+    world: np.ndarray, z: np.ndarray, cell: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_bin_cells` for maps too large for a dense cell index (np.unique)."""
+    ij = np.floor(world[:, :2] / np.float32(cell)).astype(np.int64)
+    ij -= ij.min(axis=0)
+    key = ij[:, 1] * (int(ij[:, 0].max()) + 1) + ij[:, 0]
+    _, cell_of, counts = np.unique(key, return_inverse=True, return_counts=True)
+    cell_of = cell_of.reshape(-1)
+    k = counts.size
+    zr = z.astype(np.float64) - float(z.mean())
+    mz = np.bincount(cell_of, zr, minlength=k) / counts
+    var = np.maximum(np.bincount(cell_of, zr * zr, minlength=k) / counts - mz * mz, 0.0)
+    mx = np.bincount(cell_of, world[:, 0], minlength=k) / counts
+    my = np.bincount(cell_of, world[:, 1], minlength=k) / counts
+    return cell_of, counts, mx, my, var
+
+
+def _ceiling_height(z: np.ndarray, floor: float, stride: int, fc: FeatureConfig) -> float | None:
+    """Height of a ceiling seen below ``max_height``, or None (module doc 2).
+
+    ``z`` are the heights of candidate points; only peaks above ``floor`` count, but the
+    histogram starts 3 bins lower so a band cut by ``floor`` is not a peak.
+    """
+    start = floor - 3 * fc.ceiling_bin
+    zz = z[(z > start) & (z <= fc.max_height)]
+    n_up = int(np.count_nonzero(zz > floor))
+    if full_resolution_count(n_up, stride) < fc.ceiling_min_points:
+        return None
+    bins = max(4, math.ceil((fc.max_height - start) / fc.ceiling_bin))
+    hist = np.bincount(
+        np.minimum(((zz - start) / fc.ceiling_bin).astype(np.int64), bins - 1), minlength=bins
+    )
+    peak3 = np.convolve(hist, np.ones(3, dtype=np.int64), mode="same")
+    k = 4 + int(np.argmax(peak3[4:]))
+    if peak3[k] < fc.ceiling_min_share * n_up:
+        return None
+    # a plane at one height, not a band cut out of a wall by the top of the view: the
+    # windows just below and above the peak must hold far fewer points
+    below = int(peak3[k - 3]) if k >= 3 else 0
+    above = int(peak3[k + 3]) if k + 3 < bins else 0
+    if peak3[k] < fc.ceiling_prominence * max(below, above):
+        return None
+    return start + (k + 0.5) * fc.ceiling_bin
+
+
+class _Timer:
+    def __init__(self, out: dict[str, float] | None) -> None:
+        self.out = out
+        self.t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        if self.out is None:
+            return
+        now = time.perf_counter()
+        self.out[name] = self.out.get(name, 0.0) + (now - self.t)
+        self.t = now
+
+
+def extract_features(
+    points: np.ndarray,
+    valid: np.ndarray,
+    ground: GroundPlane,
+    world_from_camera: np.ndarray,
+    cfg: FeatureConfig | Config,
+    rng: np.random.Generator,
+    *,
+    timings: dict[str, float] | None = None,
+) -> FrameFeatures:
+    """Vertical-plane and point-set features of one frame, and each pixel's kind (II-D).
+
+    Args:
+        points: (h, w, 3) float32 camera-frame points of the working grid
+            (:func:`psmscene.camera.backproject` with stride ``ground.stride``).
+        valid: (h, w) bool, pixels with a depth reading.
+        ground: the frame's ground plane (mask on the same working grid).
+        world_from_camera: 4x4 camera-to-world transform
+            (:func:`psmscene.frames.world_from_camera`); features are in that world frame.
+        cfg: the feature section (or the whole Config).
+        rng: J-linkage's only source of randomness.
+        timings: if given, seconds per sub-step are added to it (benchmarks).
+
+    Returns:
+        :class:`~psmscene.frames.FrameFeatures`; every valid pixel has exactly one kind
+        (module doc), invalid pixels are INVALID; ``pixel_feature`` indexes ``vertical``
+        for VERTICAL pixels, ``point_sets`` for POINT_SET pixels, else -1.
+    """
+    fc = cfg.features if isinstance(cfg, Config) else cfg
+    timer = _Timer(timings)
+    pts = np.asarray(points)
+    h, w = valid.shape
+    stride = int(ground.stride)
+    if pts.shape != (h, w, 3):
+        raise ValueError(f"points must be {(h, w, 3)}, got {pts.shape}")
+    if ground.mask.shape != (h, w):
+        raise ValueError(f"ground mask {ground.mask.shape} does not match the grid {(h, w)}")
+    kind = np.zeros(h * w, dtype=np.uint8)
+    feature = np.full(h * w, -1, dtype=np.int32)
+
+    def result(vertical: list[VerticalPlaneFeature], psets: list[PointSetFeature], noise: int):
+        return FrameFeatures(
+            vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise
+        )
+
+    if not np.any(valid):
+        return result([], [], 0)
+
+    # 1-2: ground and ceiling
+    lfc = ground.local_from_camera
+    xy_all, is_ground, pidx, world, z = _classify(
+        np.ascontiguousarray(pts, dtype=np.float32),
+        np.ascontiguousarray(valid, dtype=bool),
+        np.ascontiguousarray(ground.mask, dtype=bool),
+        np.ascontiguousarray(lfc[2], dtype=np.float64),
+        np.ascontiguousarray(world_from_camera[:3], dtype=np.float64),
+        float(fc.min_height),
+        float(fc.max_height),
+        kind,
+    )
+    floor = ground.height + fc.ceiling_margin
+    if floor < fc.max_height and z.size:
+        zc = _ceiling_height(z, floor, stride, fc)
+        if zc is not None:
+            high = z >= zc - fc.ceiling_tolerance
+            kind[pidx[high]] = PixelKind.CEILING
+            keep = ~high
+            pidx, world, z = pidx[keep], world[keep], z[keep]
+    cam_xy = world_from_camera[:2, 3].astype(np.float64)
+    timer.lap("classify")
+
+    # 3: vertical planes
+    params = jlinkage_params(fc)
+    vertical: list[VerticalPlaneFeature] = []
+    seg_of = np.full(pidx.size, -1, dtype=np.int64)
+    if pidx.size:
+        cell_of, counts, mx, my, var = _bin_cells(world, z, fc.map_cell, _MAX_DENSE_CELLS)
+        if cell_of.size == 0:
+            cell_of, counts, mx, my, var = _map_cells_sparse(world, z, fc.map_cell)
+        extent = np.sqrt(12.0 * var)
+        weight = counts * np.minimum(1.0, extent / fc.cell_full_extent)
+        use = np.flatnonzero((counts >= fc.min_cell_points) & (extent >= fc.min_cell_extent))
+        cell_xy = np.stack([mx[use], my[use]], axis=1)
+        cell_w = weight[use]
+        timer.lap("map")
+        fit = fit_line_segments(cell_xy, cell_w, params, rng, origin=cam_xy)
+        timer.lap("jlinkage")
+        segs = [_segment_from_cells(np.asarray(s.indices), cell_xy, cell_w) for s in fit.segments]
+        if len(segs) > 1:
+            per_m2 = params.inlier_distance_per_m2
+            base = params.inlier_distance + fc.map_cell
+
+            def tolerance(r: np.ndarray) -> np.ndarray:
+                return base + per_m2 * r * r
+
+            free_space = _FreeSpace(cam_xy, xy_all, is_ground, tolerance)
+            segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
+        timer.lap("merge")
+        if segs:
+            margin = fc.map_cell
+            table = np.array(
+                [
+                    [math.cos(g.alpha), math.sin(g.alpha), g.d, g.t0 - margin, g.t1 + margin]
+                    for g in segs
+                ]
+            )
+            seg_of = _assign(
+                world, cam_xy[0], cam_xy[1], params.inlier_distance,
+                params.inlier_distance_per_m2, table,
+            )  # fmt: skip
+            fits = _fit_groups(world, seg_of, len(segs))
+            keep = (fits[:, 0] >= params.min_line_inliers) & (
+                fits[:, 4] - fits[:, 3] >= params.min_segment_length
+            )
+            renumber = np.full(len(segs) + 1, -1, dtype=np.int64)  # last entry: label -1
+            renumber[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
+            seg_of = renumber[seg_of]
+            order, starts = _group(seg_of, int(keep.sum()))
+            for k, s in enumerate(np.flatnonzero(keep)):
+                _, a_raw, d_raw, t0, t1 = fits[s]
+                alpha, d = normalize_line(float(a_raw), float(d_raw))
+                if abs(alpha - a_raw) > 1e-9:  # direction flipped by the normalisation
+                    t0, t1 = -t1, -t0
+                n = np.array([math.cos(alpha), math.sin(alpha)])
+                u = np.array([-n[1], n[0]])
+                vertical.append(
+                    VerticalPlaneFeature(
+                        alpha=alpha,
+                        d=d,
+                        start=d * n + float(t0) * u,
+                        end=d * n + float(t1) * u,
+                        points=np.take(world, order[starts[k] : starts[k + 1]], axis=0),
+                    )
+                )
+            _paint(kind, feature, pidx, seg_of, int(PixelKind.VERTICAL), 0)
+        timer.lap("assign")
+    else:
+        timer.lap("map")
+
+    # 4: point sets
+    left = np.flatnonzero(seg_of < 0)
+    psets: list[PointSetFeature] = []
+    noise = 0
+    if left.size:
+        pool = pidx[left]
+        pool_world = np.take(world, left, axis=0)
+        mask = np.zeros(h * w, dtype=bool)
+        mask[pool] = True
+        labels, sizes = cluster_grid(
+            pts, mask.reshape(h, w), fc.cluster_distance, fc.cluster_connectivity
+        )
+        timer.lap("cluster")
+        big = full_resolution_count(sizes, stride) > fc.min_point_set_points
+        noise = int(np.count_nonzero(~big))
+        n_sets = int(big.sum())
+        new_id = np.full(sizes.size, -1, dtype=np.int64)
+        new_id[big] = np.arange(n_sets)
+        lab = new_id[labels.ravel()[pool]]
+        _paint(kind, feature, pool, lab, int(PixelKind.POINT_SET), int(PixelKind.NOISE))
+        order, starts = _group(lab, n_sets)
+        for k in range(n_sets):
+            p = np.take(pool_world, order[starts[k] : starts[k + 1]], axis=0)
+            mean = p.mean(axis=0, dtype=np.float64)
+            psets.append(PointSetFeature(x=float(mean[0]), y=float(mean[1]), points=p))
+        timer.lap("point_sets")
+    return result(vertical, psets, noise)
