@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "synth": "psmscene.cli.synth",
     "score": "psmscene.cli.score",
     "demo": "psmscene.cli.demo",
+    "features": "psmscene.cli.features",
 }
 
 
