@@ -157,6 +157,13 @@ def render_figure(
     f = fid.ravel()[sel]
     fov = 0.5 * frame.camera.horizontal_fov
     reach = float(np.percentile(np.hypot(xy[:, 0], xy[:, 1]), 99)) if xy.size else 3.0
+    # robust limits: far stray readings must not shrink the picture
+    if xy.size:
+        lo = np.minimum(np.percentile(xy, 0.5, axis=0), 0.0)
+        hi = np.maximum(np.percentile(xy, 99.5, axis=0), 0.0)
+    else:
+        lo, hi = np.array([0.0, -1.0]), np.array([2.0, 1.0])
+    pad = 0.05 * float(np.max(hi - lo)) + 0.1
 
     def map_axes(ax: Any, name: str) -> None:
         ax.set_title(name, fontsize=10)
@@ -167,6 +174,8 @@ def render_figure(
             ax.plot([0, reach * math.cos(fov)], [0, s * reach * math.sin(fov)], ":", c="0.6")
         ax.plot(0, 0, marker="^", c="k", ms=8)
         ax.grid(alpha=0.3)
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
 
     # (a) vertical-plane features
     ax = axes[0]
@@ -197,10 +206,6 @@ def render_figure(
         f"(b) {len(feats.point_sets)} point-set features, "
         f"{feats.noise_clusters} noise clusters (grey)",
     )
-    lim_x = axes[0].get_xlim()
-    lim_y = axes[0].get_ylim()
-    ax.set_xlim(lim_x)
-    ax.set_ylim(lim_y)
 
     # (c) pixels by kind
     ax = axes[2]

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,7 +53,7 @@ import numpy as np
 
 from psmscene.config import Config, FeatureConfig
 from psmscene.features.clusters import cluster_grid, full_resolution_count
-from psmscene.features.jlinkage import JLinkageParams, fit_line_segments
+from psmscene.features.jlinkage import JLinkageParams, LineFit, fit_line_segments
 from psmscene.frames import (
     FrameFeatures,
     GroundPlane,
@@ -62,7 +63,10 @@ from psmscene.frames import (
 )
 from psmscene.geometry import angle_difference, normalize_line
 
-__all__ = ["MapSegment", "extract_features", "jlinkage_params", "merge_collinear"]
+__all__ = ["LineFitter", "MapSegment", "extract_features", "jlinkage_params", "merge_collinear"]
+
+#: a replacement line fitter: (cell_xy (K, 2), weights (K,), rng, camera xy (2,)) -> LineFit
+LineFitter = Callable[[np.ndarray, np.ndarray, np.random.Generator, np.ndarray], LineFit]
 
 _MAX_DENSE_CELLS = 4_000_000  # larger map extents use np.unique instead of a dense grid
 
@@ -546,6 +550,7 @@ def extract_features(
     cfg: FeatureConfig | Config,
     rng: np.random.Generator,
     *,
+    line_fit: LineFitter | None = None,
     timings: dict[str, float] | None = None,
 ) -> FrameFeatures:
     """Vertical-plane and point-set features of one frame, and each pixel's kind (II-D).
@@ -559,6 +564,8 @@ def extract_features(
             (:func:`psmscene.frames.world_from_camera`); features are in that world frame.
         cfg: the feature section (or the whole Config).
         rng: J-linkage's only source of randomness.
+        line_fit: replaces J-linkage: ``line_fit(cell_xy, cell_weights, rng, origin)`` ->
+            LineFit (benchmarks use it for the sequential-RANSAC baseline).
         timings: if given, seconds per sub-step are added to it (benchmarks).
 
     Returns:
@@ -623,7 +630,10 @@ def extract_features(
         cell_xy = np.stack([mx[use], my[use]], axis=1)
         cell_w = weight[use]
         timer.lap("map")
-        fit = fit_line_segments(cell_xy, cell_w, params, rng, origin=cam_xy)
+        if line_fit is None:
+            fit = fit_line_segments(cell_xy, cell_w, params, rng, origin=cam_xy)
+        else:
+            fit = line_fit(cell_xy, cell_w, rng, cam_xy)
         timer.lap("jlinkage")
         segs = [_segment_from_cells(np.asarray(s.indices), cell_xy, cell_w) for s in fit.segments]
         if len(segs) > 1:
