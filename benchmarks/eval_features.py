@@ -13,7 +13,9 @@ the estimated ground plane and mask by gt/mount.json and the gt ground pixels).
 Scores per scene:
 
 * walls: a true wall (gt/psm.json) is *visible* in a frame when its gt/scene pixels (label
-  100 + id, valid depth) cover at least 0.5 m of its line (5 cm bins along the true line).
+  100 + id, valid depth) cover at least 0.5 m of its line (5 cm bins along the true line,
+  each with at least 10 working-grid pixels: a few stray readings at the sensor's range
+  limit do not make a wall visible).
   It is *found* when a vertical-plane feature has angle error <= 2 deg and offset <= 3 cm.
   ``frames ok`` = share of scored frames in which every visible wall is found (target
   >= 95 %); ``recall`` = found / visible over all (frame, wall) pairs; angle and offset
@@ -66,6 +68,7 @@ NEAR_ANGLE = math.radians(5.0)
 NEAR_OFFSET = 0.10
 VISIBLE_LENGTH = 0.5  # m
 BIN = 0.05  # m, bins along a wall for its visible length
+BIN_MIN_PIXELS = 10  # working-grid pixels a bin needs to count as seen
 CLUTTER, WALL_BASE, GROUND_LABEL = 2, 100, 1
 
 
@@ -150,7 +153,8 @@ def score_frame(
         a, d = float(wall["alpha"]), float(wall["d"])
         xy = world_points[px][:, :2]
         t = -xy[:, 0] * math.sin(a) + xy[:, 1] * math.cos(a)
-        covered = np.unique(np.floor(t / BIN)).size * BIN
+        _, per_bin = np.unique(np.floor(t / BIN), return_counts=True)
+        covered = int(np.count_nonzero(per_bin >= BIN_MIN_PIXELS)) * BIN
         if covered < VISIBLE_LENGTH:
             continue
         stats.walls.visible += 1
@@ -257,6 +261,10 @@ def report(all_stats: list[SceneStats]) -> str:
             f"{100 * s.ground_ground / max(s.ground_px, 1):>11.1f}"
             f"{np.mean(s.n_vertical):>5.1f}{np.mean(s.n_sets):>5.1f}{np.median(s.ms):>8.1f}"
         )
+    lines.append("clutter pixels by kind (ground / ceiling / vertical / point set / noise), %:")
+    for s in all_stats:
+        ck = 100 * s.clutter_kinds[1:] / max(int(s.clutter_kinds.sum()), 1)
+        lines.append(f"  {s.name.split('-')[0]:<13}" + " / ".join(f"{v:.1f}" for v in ck))
     return "\n".join(lines)
 
 

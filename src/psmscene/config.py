@@ -128,7 +128,9 @@ class FeatureConfig:
 
     ceiling_margin: float = param(0.25, "m", "points this far above the camera may be ceiling")
     max_height: float = param(2.2, "m", "points above this height are left out of the map")
-    min_height: float = param(0.05, "m", "points below this height belong to the ground")
+    min_height: float = param(
+        0.05, "m", "points lower than this above the ground are not map (J-linkage) input"
+    )
     map_cell: float = param(0.03, "m", "cell size of the ground-plane map fed to J-linkage")
     min_cell_points: int = param(3, "", "map cells with fewer points are ignored")
     line_inlier_distance: float = param(0.04, "m", "J-linkage inlier threshold")
@@ -143,6 +145,9 @@ class FeatureConfig:
         100, "px (full res)", "clusters of more points form point-set features", "II-D"
     )
     # --- per-frame extraction (features/extract.py) ---
+    ground_band: float = param(
+        0.02, "m", "pixels the ground mask missed within this height of the plane are ground"
+    )
     cell_full_extent: float = param(
         0.3, "m", "a map cell whose points span this much height gets its full count weight"
     )

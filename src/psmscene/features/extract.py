@@ -4,9 +4,12 @@
 :class:`~psmscene.frames.PixelKind`:
 
 1. **GROUND**: the ground stage's mask, plus the pixels it missed whose local height is
-   within ``min_height`` of the plane, above or below (``|z| <= min_height``): they are
-   explained by the ground plane within its tolerance. Points farther below the plane
-   (a step down, a reflection) are *not* ground: they stay in the pool below.
+   within ``ground_band`` (2 cm) of the plane, above or below: they are explained by the
+   ground plane within its tolerance. The band is kept narrow on purpose: a wider one
+   (the 5 cm ``min_height``) would take the bottom of every box, bin and wall as ground;
+   on the synthetic scenes the ground stage's mask leaves less than 0.1 % of the true
+   ground out and all of that within 2 cm. Points farther below the plane (a step down, a
+   reflection) are *not* ground: they stay in the pool below.
 2. **CEILING**: local height above ``max_height``; or, when a ceiling lower than that is in
    view (a peak of the height histogram of the points more than ``ceiling_margin``
    above the camera, 6 cm wide, holding ``ceiling_min_share`` of them and
@@ -15,7 +18,7 @@
    that peak less ``ceiling_tolerance``.
 3. **VERTICAL**: the rest go to the ground-plane map in the *world* frame (x, y of
    ``world_from_camera``; height z is the local height). They are binned into
-   ``map_cell`` cells. A cell's weight is its point count times
+   ``map_cell`` cells (only points at least ``min_height`` above the ground). A cell's weight is its point count times
    ``min(1, extent / cell_full_extent)`` with ``extent = sqrt(12 var(z))`` (the height
    span of a uniform stack): walls stack many points over a large height, a box top puts
    a few points at one height in each cell. Cells with fewer than ``min_cell_points``
@@ -255,7 +258,7 @@ def _classify(
     mask: np.ndarray,
     lz: np.ndarray,
     wfc: np.ndarray,
-    min_height: float,
+    ground_band: float,
     max_height: float,
     kind: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -289,7 +292,7 @@ def _classify(
             wy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q + wfc[1, 3]
             xy_all[k, 0] = wx
             xy_all[k, 1] = wy
-            if mask[r, c] or abs(zz) <= min_height:
+            if mask[r, c] or abs(zz) <= ground_band:
                 kind[r * w + c] = 1  # PixelKind.GROUND
                 is_ground[k] = True
             elif zz > max_height:
@@ -307,12 +310,13 @@ def _classify(
 
 @nb.njit(cache=True)
 def _bin_cells(
-    world: np.ndarray, z: np.ndarray, cell: float, max_cells: int
+    world: np.ndarray, z: np.ndarray, min_z: float, cell: float, max_cells: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Map cells of points: (cell of each point, count, mean x, mean y, var z) per cell.
 
-    Cells are numbered in order of first appearance; an empty ``cell_of`` means the map
-    is too large for the dense index (more than ``max_cells`` cells).
+    Points lower than ``min_z`` are left out (cell -1). Cells are numbered in order of
+    first appearance; an empty ``cell_of`` means the map is too large for the dense index
+    (more than ``max_cells`` cells).
     """
     m = world.shape[0]
     inv = 1.0 / cell
@@ -321,10 +325,15 @@ def _bin_cells(
     x1 = -np.inf
     y1 = -np.inf
     for i in range(m):
+        if z[i] < min_z:
+            continue
         x0 = min(x0, world[i, 0])
         x1 = max(x1, world[i, 0])
         y0 = min(y0, world[i, 1])
         y1 = max(y1, world[i, 1])
+    if x0 > x1:  # no point high enough
+        e = np.zeros(0)
+        return np.full(m, -1, dtype=np.int64), np.zeros(0, dtype=np.int64), e, e, e
     i0 = math.floor(x0 * inv)
     j0 = math.floor(y0 * inv)
     nx = int(math.floor(x1 * inv) - i0) + 1
@@ -345,6 +354,9 @@ def _bin_cells(
     zref /= max(m, 1)
     k = 0
     for i in range(m):
+        if z[i] < min_z:
+            cell_of[i] = -1
+            continue
         key = (math.floor(world[i, 1] * inv) - j0) * nx + (math.floor(world[i, 0] * inv) - i0)
         c = grid[key]
         if c < 0:
@@ -484,20 +496,27 @@ def _paint(
 
 
 def _map_cells_sparse(
-    world: np.ndarray, z: np.ndarray, cell: float
+    world: np.ndarray, z: np.ndarray, min_z: float, cell: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_bin_cells` for maps too large for a dense cell index (np.unique)."""
+    high = np.flatnonzero(z >= min_z)
+    cell_of = np.full(z.size, -1, dtype=np.int64)
+    if high.size == 0:
+        e = np.zeros(0)
+        return cell_of, np.zeros(0, dtype=np.int64), e, e, e
+    world, z = world[high], z[high]
     ij = np.floor(world[:, :2] / np.float32(cell)).astype(np.int64)
     ij -= ij.min(axis=0)
     key = ij[:, 1] * (int(ij[:, 0].max()) + 1) + ij[:, 0]
-    _, cell_of, counts = np.unique(key, return_inverse=True, return_counts=True)
-    cell_of = cell_of.reshape(-1)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    cell_of[high] = inverse.reshape(-1)
     k = counts.size
+    inv_high = cell_of[high]
     zr = z.astype(np.float64) - float(z.mean())
-    mz = np.bincount(cell_of, zr, minlength=k) / counts
-    var = np.maximum(np.bincount(cell_of, zr * zr, minlength=k) / counts - mz * mz, 0.0)
-    mx = np.bincount(cell_of, world[:, 0], minlength=k) / counts
-    my = np.bincount(cell_of, world[:, 1], minlength=k) / counts
+    mz = np.bincount(inv_high, zr, minlength=k) / counts
+    var = np.maximum(np.bincount(inv_high, zr * zr, minlength=k) / counts - mz * mz, 0.0)
+    mx = np.bincount(inv_high, world[:, 0], minlength=k) / counts
+    my = np.bincount(inv_high, world[:, 1], minlength=k) / counts
     return cell_of, counts, mx, my, var
 
 
@@ -601,7 +620,7 @@ def extract_features(
         np.ascontiguousarray(ground.mask, dtype=bool),
         np.ascontiguousarray(lfc[2], dtype=np.float64),
         np.ascontiguousarray(world_from_camera[:3], dtype=np.float64),
-        float(fc.min_height),
+        float(fc.ground_band),
         float(fc.max_height),
         kind,
     )
@@ -621,9 +640,10 @@ def extract_features(
     vertical: list[VerticalPlaneFeature] = []
     seg_of = np.full(pidx.size, -1, dtype=np.int64)
     if pidx.size:
-        cell_of, counts, mx, my, var = _bin_cells(world, z, fc.map_cell, _MAX_DENSE_CELLS)
-        if cell_of.size == 0:
-            cell_of, counts, mx, my, var = _map_cells_sparse(world, z, fc.map_cell)
+        cells = _bin_cells(world, z, fc.min_height, fc.map_cell, _MAX_DENSE_CELLS)
+        if cells[0].size == 0:
+            cells = _map_cells_sparse(world, z, fc.min_height, fc.map_cell)
+        _, counts, mx, my, var = cells
         extent = np.sqrt(12.0 * var)
         weight = counts * np.minimum(1.0, extent / fc.cell_full_extent)
         use = np.flatnonzero((counts >= fc.min_cell_points) & (extent >= fc.min_cell_extent))
