@@ -131,7 +131,7 @@ class FeatureConfig:
     min_height: float = param(
         0.05, "m", "points lower than this above the ground are not map (J-linkage) input"
     )
-    map_cell: float = param(0.03, "m", "cell size of the ground-plane map fed to J-linkage")
+    map_cell: float = param(0.05, "m", "cell size of the ground-plane map fed to J-linkage")
     min_cell_points: int = param(3, "", "map cells with fewer points are ignored")
     line_inlier_distance: float = param(0.04, "m", "J-linkage inlier threshold")
     jlinkage_samples: int = param(400, "", "minimal sets sampled by J-linkage")

@@ -61,15 +61,16 @@ def _close(points: np.ndarray, r0: int, c0: int, r1: int, c1: int, d2: float) ->
 def _components(
     points: np.ndarray, mask: np.ndarray, d2: float, eight: bool
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Union-find in raster order; a root is always its set's smallest pixel index, so
+    ``parent[i] <= i`` and one more raster pass resolves every pixel to its root."""
     h, w = mask.shape
     parent = np.empty(h * w, dtype=np.int64)
-    for i in range(h * w):
-        parent[i] = i
     for r in range(h):
         for c in range(w):
             if not mask[r, c]:
                 continue
             i = r * w + c
+            parent[i] = i
             if c > 0 and mask[r, c - 1] and _close(points, r, c, r, c - 1, d2):
                 _union(parent, i, i - 1)
             if r > 0:
@@ -81,21 +82,22 @@ def _components(
                     if c + 1 < w and mask[r - 1, c + 1] and _close(points, r, c, r - 1, c + 1, d2):
                         _union(parent, i, i - w + 1)
     labels = np.full((h, w), -1, dtype=np.int32)
-    root_label = np.full(h * w, -1, dtype=np.int32)
+    flat = labels.reshape(-1)
     sizes = np.zeros(h * w, dtype=np.int64)
     n = 0
     for r in range(h):
         for c in range(w):
             if not mask[r, c]:
                 continue
-            root = _find(parent, r * w + c)
-            lab = root_label[root]
-            if lab < 0:
-                lab = n
-                root_label[root] = n
+            i = r * w + c
+            root = parent[parent[i]]  # parent[i] <= i is already resolved
+            parent[i] = root
+            if root == i:
+                flat[i] = n
                 n += 1
-            labels[r, c] = lab
-            sizes[lab] += 1
+            else:
+                flat[i] = flat[root]
+            sizes[flat[i]] += 1
     return labels, sizes[:n].copy()
 
 

@@ -49,7 +49,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numba as nb
 import numpy as np
@@ -129,26 +128,75 @@ def _segment_from_cells(cells: np.ndarray, cell_xy: np.ndarray, cell_w: np.ndarr
     return MapSegment(alpha, d, float(t.min()), float(t.max()), cells, float(cell_w[cells].sum()))
 
 
+@nb.njit(cache=True)
+def _gap_evidence(
+    xy: np.ndarray,
+    is_ground: np.ndarray,
+    cam: np.ndarray,
+    line: np.ndarray,
+    e0: np.ndarray,
+    e1: np.ndarray,
+    bins: int,
+    base: float,
+    per_m2: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per bearing bin across a gap: (seen beyond, seen on the line, seen in front).
+
+    ``line`` = (cos alpha, sin alpha, d); ``e0``, ``e1`` are the rays from the camera to
+    the gap's ends, counter-clockwise; the tolerance at range r is ``base + per_m2 r^2``.
+    """
+    beyond = np.zeros(bins, dtype=np.bool_)
+    on = np.zeros(bins, dtype=np.bool_)
+    front = np.zeros(bins, dtype=np.bool_)
+    nx, ny = line[0], line[1]
+    d_rel = line[2] - (nx * cam[0] + ny * cam[1])
+    b0 = math.atan2(e0[1], e0[0])
+    span = math.atan2(e0[0] * e1[1] - e0[1] * e1[0], e0[0] * e1[0] + e0[1] * e1[1])
+    for i in range(xy.shape[0]):
+        vx = xy[i, 0] - cam[0]
+        vy = xy[i, 1] - cam[1]
+        if e0[0] * vy - e0[1] * vx < 0 or vx * e1[1] - vy * e1[0] < 0:
+            continue
+        r = math.sqrt(vx * vx + vy * vy)
+        if r < 1e-9:
+            continue
+        cos_inc = (vx * nx + vy * ny) / r
+        if cos_inc * d_rel <= 0:
+            continue  # this bearing never meets the line
+        r_line = d_rel / cos_inc
+        rel = math.atan2(vy, vx) - b0
+        if rel < 0:
+            rel += 2.0 * math.pi
+        k = min(int(rel / span * bins), bins - 1)
+        tol = base + per_m2 * r_line * r_line
+        if r > r_line + tol:
+            beyond[k] = True
+        elif not is_ground[i]:
+            if r >= r_line - tol:
+                on[k] = True
+            else:
+                front[k] = True
+    return beyond, on, front
+
+
 class _FreeSpace:
     """Occlusion evidence on the map for the gaps between collinear segments.
 
     Every valid pixel of the frame is a ray from the camera to its map point. Seen along
     one bearing, a gap of a wall line is *free* when points lie beyond the line (the floor
-    or a room behind an opening), *covered* when non-ground points lie on the line (the
-    wall is there, too sparse to be a feature) or in front of it (an occluder).
+    or a room behind an opening) and none on it; *covered* when non-ground points lie on
+    the line (the wall is there, too sparse to be a feature) or only in front of it (an
+    occluder).
     """
 
     def __init__(
-        self,
-        cam_xy: np.ndarray,
-        xy: np.ndarray,
-        is_ground: np.ndarray,
-        tolerance: Any,
+        self, cam_xy: np.ndarray, xy: np.ndarray, is_ground: np.ndarray, base: float, per_m2: float
     ) -> None:
         self.cam = np.asarray(cam_xy, dtype=np.float64)
         self.xy = xy
         self.is_ground = is_ground
-        self.tolerance = tolerance  # callable: range (m) -> tolerance (m)
+        self.base = base
+        self.per_m2 = per_m2
 
     def covered_share(
         self, alpha: float, d: float, g0: float, g1: float, bins: int
@@ -158,40 +206,19 @@ class _FreeSpace:
         u = np.array([-n[1], n[0]])
         e0 = d * n + g0 * u - self.cam
         e1 = d * n + g1 * u - self.cam
-        d_rel = d - float(n @ self.cam)  # signed distance of the camera's side
+        d_rel = d - float(n @ self.cam)
         cross01 = e0[0] * e1[1] - e0[1] * e1[0]
         if abs(d_rel) < 1e-6 or abs(cross01) < 1e-12:
             return 1.0, 0.0  # camera on the line: nothing can be decided
         if cross01 < 0:
             e0, e1 = e1, e0
-        v = self.xy - self.cam.astype(self.xy.dtype)
-        c0 = e0[0] * v[:, 1] - e0[1] * v[:, 0]
-        c1 = v[:, 0] * e1[1] - v[:, 1] * e1[0]
-        inside = np.flatnonzero((c0 >= 0) & (c1 >= 0))
-        if inside.size == 0:
-            return 0.0, 0.0
-        vv = v[inside].astype(np.float64)
-        b0 = math.atan2(e0[1], e0[0])
-        span = math.atan2(abs(cross01), float(e0 @ e1))
-        beta = np.arctan2(vv[:, 1], vv[:, 0])
-        rel = np.mod(beta - b0, 2.0 * math.pi)
-        k = np.minimum((rel / span * bins).astype(np.int64), bins - 1)
-        r = np.hypot(vv[:, 0], vv[:, 1])
-        cos_inc = (vv @ n) / np.maximum(r, 1e-9)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r_line = d_rel / cos_inc  # range at which this bearing meets the line
-        ok = r_line > 0
-        tol = self.tolerance(r_line)
-        ground = self.is_ground[inside]
-        free = ok & (r > r_line + tol)
-        on = ok & ~ground & (np.abs(r - r_line) <= tol)
-        front = ok & ~ground & (r < r_line - tol)
-        n_free = np.bincount(k[free], minlength=bins) > 0
-        n_on = np.bincount(k[on], minlength=bins) > 0
-        n_front = np.bincount(k[front], minlength=bins) > 0
-        is_free = n_free & ~n_on
-        is_cov = n_on | (n_front & ~n_free)
-        return float(is_free.mean()), float(is_cov.mean())
+        beyond, on, front = _gap_evidence(
+            self.xy, self.is_ground, self.cam, np.array([n[0], n[1], d]), e0, e1, bins,
+            self.base, self.per_m2,
+        )  # fmt: skip
+        free = beyond & ~on
+        covered = on | (front & ~beyond)
+        return float(free.mean()), float(covered.mean())
 
 
 def merge_collinear(
@@ -657,13 +684,10 @@ def extract_features(
         timer.lap("jlinkage")
         segs = [_segment_from_cells(np.asarray(s.indices), cell_xy, cell_w) for s in fit.segments]
         if len(segs) > 1:
-            per_m2 = params.inlier_distance_per_m2
-            base = params.inlier_distance + fc.map_cell
-
-            def tolerance(r: np.ndarray) -> np.ndarray:
-                return base + per_m2 * r * r
-
-            free_space = _FreeSpace(cam_xy, xy_all, is_ground, tolerance)
+            free_space = _FreeSpace(
+                cam_xy, xy_all, is_ground, params.inlier_distance + fc.map_cell,
+                params.inlier_distance_per_m2,
+            )  # fmt: skip
             segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
         timer.lap("merge")
         if segs:
