@@ -93,12 +93,7 @@ def ransac_fitter(cfg: Config) -> LineFitter:
     """The sequential-RANSAC baseline (features/line_ransac.py) with cfg's thresholds."""
     from psmscene.features.line_ransac import RansacLineParams, fit_line_segments_ransac
 
-    try:
-        params = RansacLineParams.from_config(cfg.features)
-    except AttributeError:  # config without the J-linkage fields yet
-        from psmscene.features.extract import jlinkage_params
-
-        params = RansacLineParams.from_jlinkage(jlinkage_params(cfg.features))
+    params = RansacLineParams.from_config(cfg.features)
 
     def fit(xy: np.ndarray, w: np.ndarray, rng: np.random.Generator, origin: np.ndarray):
         return fit_line_segments_ransac(xy, w, params, rng, origin=origin)

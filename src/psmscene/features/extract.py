@@ -75,16 +75,7 @@ _MAX_DENSE_CELLS = 4_000_000  # larger map extents use np.unique instead of a de
 
 def jlinkage_params(fc: FeatureConfig) -> JLinkageParams:
     """The J-linkage parameters of a feature config."""
-    try:
-        return JLinkageParams.from_config(fc)
-    except AttributeError:  # J-linkage fields not in this config yet: its defaults
-        return JLinkageParams(
-            inlier_distance=fc.line_inlier_distance,
-            samples=fc.jlinkage_samples,
-            neighbour_scale=fc.jlinkage_neighbour_scale,
-            min_segment_length=fc.min_segment_length,
-            max_segment_gap=fc.max_segment_gap,
-        )
+    return JLinkageParams.from_config(fc)
 
 
 @dataclass(slots=True)
