@@ -15,7 +15,8 @@ One core: cv2.setNumThreads(1) and single-threaded BLAS / numba. Frames:
 The back-projection and the ground stage are not timed. For each frame
 :func:`extract_features` runs ``--repeats`` times; the per-frame figure is the median over
 repeats, the reported figure the median over frames, in wall-clock ms and in process CPU
-ms (steadier on a shared machine). The same frames are then run with the sequential-RANSAC
+ms (steadier on a shared machine); ``best`` is the median over frames of the fastest
+repeat, the figure closest to an idle core. The same frames are then run with the sequential-RANSAC
 baseline (features/line_ransac.py, the thresholds of the config) in place of J-linkage.
 
 ``--quality`` also scores both line fitters on the synth scenes with
@@ -133,18 +134,22 @@ def time_frames(
                 timings=tm,
             )
             per.setdefault("total", []).append(1e3 * (time.perf_counter() - t0))
+            per.setdefault("best", []).append(per["total"][-1])
             per.setdefault("cpu", []).append(1e3 * (time.process_time() - c0))
             for s in STEPS:
                 per.setdefault(s, []).append(1e3 * tm.get(s, 0.0))
         r = res.setdefault(f.source, {})
         for k, v in per.items():
-            r.setdefault(k, []).append(float(np.median(v)))
+            r.setdefault(k, []).append(float(np.min(v) if k == "best" else np.median(v)))
     return {src: {k: np.array(v) for k, v in r.items()} for src, r in res.items()}
 
 
 def print_timing(title: str, res: dict[str, dict[str, np.ndarray]]) -> None:
-    print(f"\n{title}: median ms per frame (wall clock; cpu = process CPU time)")
-    cols = ["frames", *STEPS, "total", "cpu"]
+    print(
+        f"\n{title}: median ms per frame (wall clock; cpu = process CPU time; "
+        "best = fastest repeat, closest to an idle core)"
+    )
+    cols = ["frames", *STEPS, "total", "cpu", "best"]
     print(f"{'source':<22}" + "".join(f"{c:>11}" for c in cols))
     every: dict[str, list[float]] = {}
     for src, r in res.items():

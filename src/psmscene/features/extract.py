@@ -55,7 +55,12 @@ import numpy as np
 
 from psmscene.config import Config, FeatureConfig
 from psmscene.features.clusters import cluster_grid, full_resolution_count
-from psmscene.features.jlinkage import JLinkageParams, LineFit, fit_line_segments
+from psmscene.features.jlinkage import (
+    JLinkageParams,
+    LineFit,
+    LineSegment2D,
+    fit_line_segments,
+)
 from psmscene.frames import (
     FrameFeatures,
     GroundPlane,
@@ -168,6 +173,13 @@ def _gap_evidence(
             else:
                 front[k] = True
     return beyond, on, front
+
+
+def _segment_from_fit(s: LineSegment2D) -> MapSegment:
+    """A J-linkage segment (already fitted on its cells) as a MapSegment."""
+    u = np.array([-math.sin(s.alpha), math.cos(s.alpha)])
+    t0, t1 = sorted((float(s.start @ u), float(s.end @ u)))
+    return MapSegment(s.alpha, s.d, t0, t1, np.asarray(s.indices), float(s.weight))
 
 
 class _FreeSpace:
@@ -361,20 +373,13 @@ def _bin_cells(
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), e, e, e
     grid = np.full(nx * ny, -1, dtype=np.int64)
     cell_of = np.empty(m, dtype=np.int64)
-    count = np.zeros(m, dtype=np.int64)
-    sx = np.zeros(m)
-    sy = np.zeros(m)
-    sz = np.zeros(m)
-    szz = np.zeros(m)
-    zref = 0.0
-    for i in range(m):
-        zref += z[i]
-    zref /= max(m, 1)
     k = 0
+    zref = 0.0
     for i in range(m):
         if z[i] < min_z:
             cell_of[i] = -1
             continue
+        zref += z[i]
         key = (math.floor(world[i, 1] * inv) - j0) * nx + (math.floor(world[i, 0] * inv) - i0)
         c = grid[key]
         if c < 0:
@@ -382,17 +387,26 @@ def _bin_cells(
             grid[key] = k
             k += 1
         cell_of[i] = c
+    count = np.zeros(k, dtype=np.int64)
+    sx = np.zeros(k)
+    sy = np.zeros(k)
+    sz = np.zeros(k)
+    szz = np.zeros(k)
+    zref /= max(m, 1)
+    for i in range(m):
+        c = cell_of[i]
+        if c < 0:
+            continue
         count[c] += 1
         sx[c] += world[i, 0]
         sy[c] += world[i, 1]
         dz = z[i] - zref
         sz[c] += dz
         szz[c] += dz * dz
-    count = count[:k]
-    mx = sx[:k] / count
-    my = sy[:k] / count
-    mz = sz[:k] / count
-    var = np.maximum(szz[:k] / count - mz * mz, 0.0)
+    mx = sx / count
+    my = sy / count
+    mz = sz / count
+    var = np.maximum(szz / count - mz * mz, 0.0)
     return cell_of, count, mx, my, var
 
 
@@ -673,7 +687,7 @@ def extract_features(
         else:
             fit = line_fit(cell_xy, cell_w, rng, cam_xy)
         timer.lap("jlinkage")
-        segs = [_segment_from_cells(np.asarray(s.indices), cell_xy, cell_w) for s in fit.segments]
+        segs = [_segment_from_fit(s) for s in fit.segments]
         if len(segs) > 1:
             free_space = _FreeSpace(
                 cam_xy, xy_all, is_ground, params.inlier_distance + fc.map_cell,
