@@ -20,6 +20,9 @@ Scores per scene:
   ``frames ok`` = share of scored frames in which every visible wall is found (target
   >= 95 %); ``recall`` = found / visible over all (frame, wall) pairs; angle and offset
   errors are those of the best feature within 5 deg / 10 cm of each visible wall.
+* splits: two features within 5 deg / 10 cm of one wall, apart along it with no true
+  opening (gap of gt/psm.json segments) between them, count as a spurious split; one such
+  feature spanning a true opening counts as bridged (right when the opening is occluded).
 * clutter: of the clutter pixels (gt label 2, valid) that are not VERTICAL, the share that
   is POINT_SET (target >= 90 %); and how the clutter pixels split over the kinds.
 * pixels: share of gt wall pixels that are VERTICAL and of gt ground pixels that are GROUND.
@@ -38,6 +41,7 @@ import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
+from itertools import pairwise  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
@@ -106,6 +110,8 @@ class WallStats:
     visible: int = 0
     found: int = 0
     found_d: int = 0  # with |d - d_true| <= 3 cm instead of the midpoint offset
+    split: int = 0  # two matching features of one wall with no true opening between them
+    bridged: int = 0  # a matching feature spanning a true opening (seen or occluded)
     angle_err: list[float] = field(default_factory=list)
     offset_err: list[float] = field(default_factory=list)
 
@@ -127,6 +133,33 @@ class SceneStats:
     n_vertical: list[int] = field(default_factory=list)
     n_sets: list[int] = field(default_factory=list)
     misses: list[str] = field(default_factory=list)
+
+
+def _openings(wall: dict) -> list[tuple[float, float]]:
+    """Along-line intervals of the gaps between a true wall's segments."""
+    a = float(wall["alpha"])
+    u = np.array([-math.sin(a), math.cos(a)])
+    spans = sorted(
+        tuple(sorted((float(np.dot(sg["start"], u)), float(np.dot(sg["end"], u)))))
+        for sg in wall["segments"]
+    )
+    return [(spans[i][1], spans[i + 1][0]) for i in range(len(spans) - 1)]
+
+
+def _splits(near: list[VerticalPlaneFeature], wall: dict) -> tuple[int, int]:
+    """(spurious splits, bridged openings) among the features along one true wall."""
+    a = float(wall["alpha"])
+    u = np.array([-math.sin(a), math.cos(a)])
+    spans = sorted(tuple(sorted((float(f.start @ u), float(f.end @ u)))) for f in near)
+    opens = _openings(wall)
+    split = 0
+    for (_, e0), (s1, _) in pairwise(spans):
+        if s1 <= e0:
+            continue  # overlapping pieces: not a split
+        if not any(o0 < s1 + 0.1 and o1 > e0 - 0.1 for o0, o1 in opens):
+            split += 1
+    bridged = sum(1 for t0, t1 in spans for o0, o1 in opens if t0 < o0 - 0.1 and t1 > o1 + 0.1)
+    return split, bridged
 
 
 def score_frame(
@@ -155,6 +188,16 @@ def score_frame(
         stats.walls.visible += 1
         errs = [feature_error(f, a, d) for f in feats.vertical]
         found = any(e[0] <= MAX_ANGLE and e[1] <= MAX_OFFSET for e in errs)
+        split, bridged = _splits(
+            [
+                f
+                for f, e in zip(feats.vertical, errs, strict=True)
+                if e[0] <= NEAR_ANGLE and e[1] <= NEAR_OFFSET
+            ],
+            wall,
+        )
+        stats.walls.split += split
+        stats.walls.bridged += bridged
         near = [e for e in errs if e[0] <= NEAR_ANGLE and e[1] <= NEAR_OFFSET]
         if near:
             best = min(near, key=lambda e: e[0] / MAX_ANGLE + e[1] / MAX_OFFSET)
@@ -238,7 +281,8 @@ def report(all_stats: list[SceneStats]) -> str:
     head = (
         f"{'scene':<13}{'frames':>7}{'ok %':>7}{'recall %':>9}{'|dd| %':>7}{'walls':>7}"
         f"{'ang med/p95 deg':>17}{'off med/p95 cm':>16}{'clutter->set %':>15}"
-        f"{'wall px V %':>12}{'gnd px G %':>11}{'#V':>5}{'#C':>5}{'ms med':>8}"
+        f"{'wall px V %':>12}{'gnd px G %':>11}{'#V':>5}{'#C':>5}{'split':>6}{'bridge':>7}"
+        f"{'ms med':>8}"
     )
     lines = [head]
     for s in all_stats:
@@ -254,7 +298,8 @@ def report(all_stats: list[SceneStats]) -> str:
             f"{np.median(off):>8.2f} /{np.percentile(off, 95):>5.2f}"
             f"{cl:>15.1f}{100 * s.wall_vertical / max(s.wall_px, 1):>12.1f}"
             f"{100 * s.ground_ground / max(s.ground_px, 1):>11.1f}"
-            f"{np.mean(s.n_vertical):>5.1f}{np.mean(s.n_sets):>5.1f}{np.median(s.ms):>8.1f}"
+            f"{np.mean(s.n_vertical):>5.1f}{np.mean(s.n_sets):>5.1f}{w.split:>6}{w.bridged:>7}"
+            f"{np.median(s.ms):>8.1f}"
         )
     lines.append("clutter pixels by kind (ground / ceiling / vertical / point set / noise), %:")
     for s in all_stats:

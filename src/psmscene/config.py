@@ -206,8 +206,10 @@ class FeatureConfig:
         3.0, "", "the ceiling peak must hold this many times the points just below / above it"
     )
     ceiling_tolerance: float = param(0.06, "m", "points this far below the ceiling are ceiling")
-    merge_angle: float = param(0.035, "rad", "collinear segments: max angle between them")
-    merge_offset: float = param(0.05, "m", "collinear segments: max end distance to the other")
+    merge_angle: float = param(0.1, "rad", "collinear segments: max angle between them")
+    merge_offset: float = param(
+        0.05, "m", "collinear segments: max distance of the lighter's ends to the heavier line"
+    )
     merge_max_free: float = param(
         0.1, "", "a gap with more of its bearings seen through (free space) keeps segments apart"
     )

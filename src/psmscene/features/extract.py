@@ -233,9 +233,10 @@ def merge_collinear(
 ) -> list[MapSegment]:
     """Merge collinear segments of one frame whose gap is small or occluded (module doc 3).
 
-    Two segments are collinear when their angles differ by at most ``merge_angle`` and each
-    one's ends lie within ``merge_offset`` of the other's line. Their gap (along the
-    heavier one's line) is bridged when it is at most ``max_segment_gap``, or when, over
+    Two segments are collinear when their angles differ by at most ``merge_angle`` and the
+    lighter one's ends lie within ``merge_offset`` of the heavier one's line (a short far
+    piece has a poor angle of its own: its position on the line is what counts). Their gap
+    (along the heavier one's line) is bridged when it is at most ``max_segment_gap``, or when, over
     the bearings from the camera across the gap, at most ``merge_max_free`` see through
     it and at least ``merge_min_covered`` are occluded or see the line itself.
     """
@@ -245,10 +246,10 @@ def merge_collinear(
         merged = False
         for i in range(len(segs)):
             for j in range(i + 1, len(segs)):
-                a, b = segs[i], segs[j]
+                a, b = segs[i], segs[j]  # a is the heavier: its line is the reference
                 if angle_difference(a.alpha, b.alpha) > fc.merge_angle:
                     continue
-                if not _ends_near(a, b, fc.merge_offset) or not _ends_near(b, a, fc.merge_offset):
+                if not _ends_near(a, b, fc.merge_offset):
                     continue
                 tb = _along(a.alpha, np.stack(b.endpoints()))
                 lo, hi = float(tb.min()), float(tb.max())
