@@ -413,3 +413,25 @@ def test_deterministic_for_a_seed(corner):
     _, b, _, _ = corner
     assert np.array_equal(a.pixel_kind, b.pixel_kind)
     assert np.array_equal(a.pixel_feature, b.pixel_feature)
+
+
+def test_doorway_behind_a_low_bin_and_beyond_range_is_still_split():
+    # nothing measured through the doorway (beyond the range limit) and a low bin in
+    # front of it: the bin does not reach the top of the view, so had the wall been there
+    # it would have been seen above the bin: the gap is not occluded
+    scene = Scene(
+        walls=[((3.0, 3.0), (3.0, 0.6)), ((3.0, -0.3), (3.0, -3.0))],
+        cylinders=[Cylinder((2.0, 0.15), 0.3, 0.6)],
+    )
+    depth, ids = render(scene)
+    depth[depth > 3.6] = 0.0  # the sensor's range limit
+    points = backproject(depth, CAMERA, STRIDE)
+    ground = true_ground(scene, points, ids[::STRIDE, ::STRIDE])
+    feats = extract_features(
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        FeatureConfig(), np.random.default_rng(0),
+    )  # fmt: skip
+    found = matches(feats, *scene.wall_lines()[0])
+    assert len(found) == 2
+    spans = sorted(sorted([f.start[1], f.end[1]]) for f in found)
+    assert spans[0][1] < -0.2 and spans[1][0] > 0.5

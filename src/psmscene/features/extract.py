@@ -126,53 +126,83 @@ def _segment_from_cells(cells: np.ndarray, cell_xy: np.ndarray, cell_w: np.ndarr
 
 @nb.njit(cache=True)
 def _gap_evidence(
-    xy: np.ndarray,
-    is_ground: np.ndarray,
-    cam: np.ndarray,
+    points: np.ndarray,
+    valid: np.ndarray,
+    kind: np.ndarray,
+    wfc: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
     line: np.ndarray,
     e0: np.ndarray,
     e1: np.ndarray,
     bins: int,
     base: float,
     per_m2: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per bearing bin across a gap: (seen beyond, seen on the line, seen in front).
+    margin: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per bearing bin across a gap: (free, covered) (see :class:`_FreeSpace`).
 
-    ``line`` = (cos alpha, sin alpha, d); ``e0``, ``e1`` are the rays from the camera to
-    the gap's ends, counter-clockwise; the tolerance at range r is ``base + per_m2 r^2``.
+    ``line`` = (cos alpha, sin alpha, d); ``e0``, ``e1`` are the map rays from the camera
+    to the gap's ends, counter-clockwise; the range tolerance at r is ``base + per_m2 r^2``.
+    ``rx``, ``ry`` are the grid's ray slopes (x / z per column, y / z per row): they give
+    the direction of pixels without a reading, so the top of the view is known.
     """
+    h, w = valid.shape
     beyond = np.zeros(bins, dtype=np.bool_)
     on = np.zeros(bins, dtype=np.bool_)
     front = np.zeros(bins, dtype=np.bool_)
+    occ_top = np.full(bins, -np.inf)
+    view_top = np.full(bins, -np.inf)
     nx, ny = line[0], line[1]
-    d_rel = line[2] - (nx * cam[0] + ny * cam[1])
+    cx, cy = wfc[0, 3], wfc[1, 3]
+    d_rel = line[2] - (nx * cx + ny * cy)
     b0 = math.atan2(e0[1], e0[0])
     span = math.atan2(e0[0] * e1[1] - e0[1] * e1[0], e0[0] * e1[0] + e0[1] * e1[1])
-    for i in range(xy.shape[0]):
-        vx = xy[i, 0] - cam[0]
-        vy = xy[i, 1] - cam[1]
-        if e0[0] * vy - e0[1] * vx < 0 or vx * e1[1] - vy * e1[0] < 0:
-            continue
-        r = math.sqrt(vx * vx + vy * vy)
-        if r < 1e-9:
-            continue
-        cos_inc = (vx * nx + vy * ny) / r
-        if cos_inc * d_rel <= 0:
-            continue  # this bearing never meets the line
-        r_line = d_rel / cos_inc
-        rel = math.atan2(vy, vx) - b0
-        if rel < 0:
-            rel += 2.0 * math.pi
-        k = min(int(rel / span * bins), bins - 1)
-        tol = base + per_m2 * r_line * r_line
-        if r > r_line + tol:
-            beyond[k] = True
-        elif not is_ground[i]:
-            if r >= r_line - tol:
-                on[k] = True
+    for r in range(h):
+        for c in range(w):
+            if valid[r, c]:
+                x = points[r, c, 0]
+                y = points[r, c, 1]
+                q = points[r, c, 2]
             else:
-                front[k] = True
-    return beyond, on, front
+                x = rx[c]
+                y = ry[r]
+                q = 1.0
+            vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2] * q
+            vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q
+            vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2] * q
+            if e0[0] * vy - e0[1] * vx < 0 or vx * e1[1] - vy * e1[0] < 0:
+                continue
+            rh = math.sqrt(vx * vx + vy * vy)
+            if rh < 1e-9:
+                continue
+            rel = math.atan2(vy, vx) - b0
+            if rel < 0:
+                rel += 2.0 * math.pi
+            k = min(int(rel / span * bins), bins - 1)
+            elev = math.atan2(vz, rh)
+            view_top[k] = max(view_top[k], elev)
+            if not valid[r, c]:
+                continue
+            cos_inc = (vx * nx + vy * ny) / rh
+            if cos_inc * d_rel <= 0:
+                continue  # this bearing never meets the line
+            r_line = d_rel / cos_inc
+            tol = base + per_m2 * r_line * r_line
+            if rh > r_line + tol:
+                beyond[k] = True
+            elif kind[r * w + c] != 1:  # not ground
+                if rh >= r_line - tol:
+                    on[k] = True
+                else:
+                    front[k] = True
+                    occ_top[k] = max(occ_top[k], elev)
+    free = beyond & ~on
+    # an occluder covers a bearing only if it reaches the top of the view: above a low
+    # one the wall, if it were there, would have been seen
+    tall = occ_top >= view_top - margin
+    covered = on | (front & ~beyond & tall)
+    return free, covered
 
 
 def _segment_from_fit(s: LineSegment2D) -> MapSegment:
@@ -183,23 +213,49 @@ def _segment_from_fit(s: LineSegment2D) -> MapSegment:
 
 
 class _FreeSpace:
-    """Occlusion evidence on the map for the gaps between collinear segments.
+    """Occlusion evidence for the gaps between collinear segments (module doc 3).
 
-    Every valid pixel of the frame is a ray from the camera to its map point. Seen along
-    one bearing, a gap of a wall line is *free* when points lie beyond the line (the floor
+    Every pixel of the frame is a ray from the camera. Seen along one bearing (a bin of
+    the gap), the gap of a wall line is *free* when points lie beyond the line (the floor
     or a room behind an opening) and none on it; *covered* when non-ground points lie on
-    the line (the wall is there, too sparse to be a feature) or only in front of it (an
-    occluder).
+    the line (the wall is there, too sparse to be a feature), or when points in front of
+    it (an occluder) reach up to the top of the view so no part of the wall could be seen.
     """
 
     def __init__(
-        self, cam_xy: np.ndarray, xy: np.ndarray, is_ground: np.ndarray, base: float, per_m2: float
+        self,
+        points: np.ndarray,
+        valid: np.ndarray,
+        kind: np.ndarray,
+        world_from_camera: np.ndarray,
+        base: float,
+        per_m2: float,
     ) -> None:
-        self.cam = np.asarray(cam_xy, dtype=np.float64)
-        self.xy = xy
-        self.is_ground = is_ground
+        self.points = points
+        self.valid = valid
+        self.kind = kind
+        self.wfc = np.ascontiguousarray(world_from_camera[:3], dtype=np.float64)
+        self.cam = self.wfc[:2, 3].copy()
         self.base = base
         self.per_m2 = per_m2
+        self._rays: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    def _grid_rays(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Ray slopes of the grid from its valid points: x / z and y / z are affine in the
+        column and the row (pinhole), so a least-squares fit recovers them exactly."""
+        if self._rays is None:
+            h, w = self.valid.shape
+            rr, cc = np.nonzero(self.valid)
+            step = max(1, rr.size // 4096)
+            rr, cc = rr[::step], cc[::step]
+            p = self.points[rr, cc].astype(np.float64)
+            ax = np.polyfit(cc, p[:, 0] / p[:, 2], 1) if np.ptp(cc) > 0 else (0.0, 0.0)
+            ay = np.polyfit(rr, p[:, 1] / p[:, 2], 1) if np.ptp(rr) > 0 else (0.0, 0.0)
+            rx = np.polyval(ax, np.arange(w)).astype(np.float64)
+            ry = np.polyval(ay, np.arange(h)).astype(np.float64)
+            margin = 3.0 * max(abs(float(ay[0])), 1e-4)  # three grid rows
+            self._rays = (rx, ry, margin)
+        return self._rays
 
     def covered_share(
         self, alpha: float, d: float, g0: float, g1: float, bins: int
@@ -215,12 +271,11 @@ class _FreeSpace:
             return 1.0, 0.0  # camera on the line: nothing can be decided
         if cross01 < 0:
             e0, e1 = e1, e0
-        beyond, on, front = _gap_evidence(
-            self.xy, self.is_ground, self.cam, np.array([n[0], n[1], d]), e0, e1, bins,
-            self.base, self.per_m2,
+        rx, ry, margin = self._grid_rays()
+        free, covered = _gap_evidence(
+            self.points, self.valid, self.kind, self.wfc, rx, ry, np.array([n[0], n[1], d]),
+            e0, e1, bins, self.base, self.per_m2, margin,
         )  # fmt: skip
-        free = beyond & ~on
-        covered = on | (front & ~beyond)
         return float(free.mean()), float(covered.mean())
 
 
@@ -292,11 +347,11 @@ def _classify(
     ground_band: float,
     max_height: float,
     kind: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One pass over the grid (module doc 1-2): paints GROUND / CEILING into ``kind``.
 
-    Returns, for every valid pixel, its world map point ``xy_all`` (N, 2) and whether it is
-    ground; and for the pool (neither): flat pixel index, world point (M, 3), local height.
+    Returns the pool (neither ground nor ceiling): flat pixel index, world point (M, 3)
+    and local height of each of its pixels.
     """
     h, w = valid.shape
     n = 0
@@ -304,12 +359,9 @@ def _classify(
         for c in range(w):
             if valid[r, c]:
                 n += 1
-    xy_all = np.empty((n, 2), dtype=np.float32)
-    is_ground = np.zeros(n, dtype=np.bool_)
     pidx = np.empty(n, dtype=np.int64)
     pworld = np.empty((n, 3), dtype=np.float32)
     pz = np.empty(n, dtype=np.float32)
-    k = 0
     m = 0
     for r in range(h):
         for c in range(w):
@@ -319,24 +371,17 @@ def _classify(
             y = points[r, c, 1]
             q = points[r, c, 2]
             zz = lz[0] * x + lz[1] * y + lz[2] * q + lz[3]
-            wx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2] * q + wfc[0, 3]
-            wy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q + wfc[1, 3]
-            xy_all[k, 0] = wx
-            xy_all[k, 1] = wy
             if mask[r, c] or abs(zz) <= ground_band:
                 kind[r * w + c] = 1  # PixelKind.GROUND
-                is_ground[k] = True
             elif zz > max_height:
                 kind[r * w + c] = 2  # PixelKind.CEILING
             else:
                 pidx[m] = r * w + c
-                pworld[m, 0] = wx
-                pworld[m, 1] = wy
-                pworld[m, 2] = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2] * q + wfc[2, 3]
+                for j in range(3):
+                    pworld[m, j] = wfc[j, 0] * x + wfc[j, 1] * y + wfc[j, 2] * q + wfc[j, 3]
                 pz[m] = zz
                 m += 1
-            k += 1
-    return xy_all, is_ground, pidx[:m], pworld[:m], pz[:m]
+    return pidx[:m], pworld[:m], pz[:m]
 
 
 @nb.njit(cache=True)
@@ -647,9 +692,11 @@ def extract_features(
 
     # 1-2: ground and ceiling
     lfc = ground.local_from_camera
-    xy_all, is_ground, pidx, world, z = _classify(
-        np.ascontiguousarray(pts, dtype=np.float32),
-        np.ascontiguousarray(valid, dtype=bool),
+    pts32 = np.ascontiguousarray(pts, dtype=np.float32)
+    valid_c = np.ascontiguousarray(valid, dtype=bool)
+    pidx, world, z = _classify(
+        pts32,
+        valid_c,
         np.ascontiguousarray(ground.mask, dtype=bool),
         np.ascontiguousarray(lfc[2], dtype=np.float64),
         np.ascontiguousarray(world_from_camera[:3], dtype=np.float64),
@@ -691,7 +738,7 @@ def extract_features(
         segs = [_segment_from_fit(s) for s in fit.segments]
         if len(segs) > 1:
             free_space = _FreeSpace(
-                cam_xy, xy_all, is_ground, params.inlier_distance + fc.map_cell,
+                pts32, valid_c, kind, world_from_camera, params.inlier_distance + fc.map_cell,
                 params.inlier_distance_per_m2,
             )  # fmt: skip
             segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
