@@ -17,22 +17,28 @@
    plane at one height, not the band of a wall cut by the top of the view), at or above
    that peak less ``ceiling_tolerance``.
 3. **VERTICAL**: the rest go to the ground-plane map in the *world* frame (x, y of
-   ``world_from_camera``; height z is the local height). They are binned into
-   ``map_cell`` cells (only points at least ``min_height`` above the ground). A cell's weight is its point count times
-   ``min(1, extent / cell_full_extent)`` with ``extent = sqrt(12 var(z))`` (the height
-   span of a uniform stack): walls stack many points over a large height, a box top puts
-   a few points at one height in each cell. Cells with fewer than ``min_cell_points``
-   points or an extent below ``min_cell_extent`` are not fed to J-linkage
-   (:func:`psmscene.features.jlinkage.fit_line_segments`, run on the cells' mean x, y).
-   Collinear segments of the frame are then merged (:func:`merge_collinear`) when the gap
-   between them is at most ``max_segment_gap`` or *occluded*, and kept apart when free
-   space is seen through it. A pixel belongs to a segment when its map point lies within
-   the line inlier distance (``line_inlier_distance + line_inlier_distance_per_m2 r^2``,
-   r = range from the camera on the map, as in J-linkage) of the line and within the
-   segment's extent plus one cell; a pixel near two segments (a corner) goes to the nearer
-   line. Each feature's line is refitted (total least squares) on its pixels' map points;
-   its endpoints are the extreme projections of those points. Features shorter than
-   ``min_segment_length`` after that give their pixels back.
+   ``world_from_camera``; height z is the local height). The points at least
+   ``min_height`` above the ground are binned into ``map_cell`` cells (5 cm: on the
+   synthetic scenes as accurate as 3 cm, with about half the cells for J-linkage). A
+   cell's weight is its point count times ``min(1, extent / cell_full_extent)`` with
+   ``extent = sqrt(12 var(z))`` (the height span of a uniform stack): walls stack many
+   points over a large height, a box top puts a few points at one height in each cell.
+   Cells with fewer than ``min_cell_points`` points or an extent below ``min_cell_extent``
+   are not fed to J-linkage (:func:`psmscene.features.jlinkage.fit_line_segments`, on the
+   cells' mean x, y). Collinear segments of the frame are then merged
+   (:func:`merge_collinear`) when the gap between them is at most ``max_segment_gap``, or
+   when it is *occluded*: along the bearings across the gap, something in front of the
+   line reaches up to the top of the view, or sparse points lie on the line itself. They
+   are kept apart when free space is seen through the gap (points beyond the line), and
+   also when a low occluder leaves the top of the view open with nothing on the line
+   there (a doorway behind a bin whose far side is beyond the depth range).
+   A pixel belongs to a segment when its map point lies within the line inlier distance
+   (``line_inlier_distance + line_inlier_distance_per_m2 r^2``, r = range from the camera
+   on the map, as in J-linkage) of the line and within the segment's extent plus one
+   cell; a pixel near two segments (a corner) goes to the nearer line. Each feature's line
+   is refitted (total least squares) on its pixels' map points; its endpoints are the
+   extreme projections of those points. Features with fewer than ``min_line_inliers``
+   pixels or shorter than ``min_segment_length`` after that give their pixels back.
 4. **POINT_SET / NOISE**: the remaining pixels are clustered on the image grid
    (:func:`psmscene.features.clusters.cluster_grid`, ``cluster_distance``). A cluster of n
    working-grid points stands for ``n * stride**2`` full-resolution pixels; when that is
