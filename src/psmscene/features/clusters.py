@@ -38,18 +38,6 @@ def _find(parent: np.ndarray, i: int) -> int:
 
 
 @nb.njit(cache=True)
-def _union(parent: np.ndarray, a: int, b: int) -> None:
-    ra = _find(parent, a)
-    rb = _find(parent, b)
-    if ra == rb:
-        return
-    if ra < rb:  # the smaller index is the root: labels follow raster order
-        parent[rb] = ra
-    else:
-        parent[ra] = rb
-
-
-@nb.njit(cache=True)
 def _close(points: np.ndarray, r0: int, c0: int, r1: int, c1: int, d2: float) -> bool:
     dx = points[r0, c0, 0] - points[r1, c1, 0]
     dy = points[r0, c0, 1] - points[r1, c1, 1]
@@ -58,10 +46,24 @@ def _close(points: np.ndarray, r0: int, c0: int, r1: int, c1: int, d2: float) ->
 
 
 @nb.njit(cache=True)
+def _link(parent: np.ndarray, cur: int, j: int) -> int:
+    """Union of the set of root ``cur`` (or none: -1) with pixel j's set; the new root."""
+    rj = _find(parent, j)
+    if cur < 0 or rj == cur:
+        return rj
+    if rj < cur:  # the smaller index is the root: labels follow raster order
+        parent[cur] = rj
+        return rj
+    parent[rj] = cur
+    return cur
+
+
+@nb.njit(cache=True)
 def _components(
     points: np.ndarray, mask: np.ndarray, d2: float, eight: bool
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Union-find in raster order; a root is always its set's smallest pixel index, so
+    """Union-find in raster order. Each pixel points straight at the root of its earlier
+    neighbours' set, and a root is always its set's smallest pixel index, so
     ``parent[i] <= i`` and one more raster pass resolves every pixel to its root."""
     h, w = mask.shape
     parent = np.empty(h * w, dtype=np.int64)
@@ -70,17 +72,27 @@ def _components(
             if not mask[r, c]:
                 continue
             i = r * w + c
-            parent[i] = i
+            cur = -1
             if c > 0 and mask[r, c - 1] and _close(points, r, c, r, c - 1, d2):
-                _union(parent, i, i - 1)
+                cur = _link(parent, cur, i - 1)
             if r > 0:
+                if (
+                    eight
+                    and c > 0
+                    and mask[r - 1, c - 1]
+                    and _close(points, r, c, r - 1, c - 1, d2)
+                ):
+                    cur = _link(parent, cur, i - w - 1)
                 if mask[r - 1, c] and _close(points, r, c, r - 1, c, d2):
-                    _union(parent, i, i - w)
-                if eight:
-                    if c > 0 and mask[r - 1, c - 1] and _close(points, r, c, r - 1, c - 1, d2):
-                        _union(parent, i, i - w - 1)
-                    if c + 1 < w and mask[r - 1, c + 1] and _close(points, r, c, r - 1, c + 1, d2):
-                        _union(parent, i, i - w + 1)
+                    cur = _link(parent, cur, i - w)
+                if (
+                    eight
+                    and c + 1 < w
+                    and mask[r - 1, c + 1]
+                    and _close(points, r, c, r - 1, c + 1, d2)
+                ):
+                    cur = _link(parent, cur, i - w + 1)
+            parent[i] = i if cur < 0 else cur
     labels = np.full((h, w), -1, dtype=np.int32)
     flat = labels.reshape(-1)
     sizes = np.zeros(h * w, dtype=np.int64)

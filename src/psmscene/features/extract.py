@@ -474,24 +474,30 @@ def _assign(
     """Segment of each point: the nearest line within its threshold and extent, else -1.
 
     ``segs`` rows are (cos alpha, sin alpha, d, t_lo, t_hi); the threshold of a point is
-    ``base + per_m2 * r^2`` with r its map range from the camera.
+    ``base + per_m2 * r^2`` with r its map range from the camera. One branch-free pass per
+    segment (vectorised by LLVM).
     """
     m = world.shape[0]
-    s_n = segs.shape[0]
+    best = np.empty(m, dtype=np.float32)
     out = np.full(m, -1, dtype=np.int64)
     for i in range(m):
-        x = world[i, 0]
-        y = world[i, 1]
-        best = base + per_m2 * ((x - cam_x) ** 2 + (y - cam_y) ** 2)
-        for s in range(s_n):
-            c = segs[s, 0]
-            sn = segs[s, 1]
-            res = abs(x * c + y * sn - segs[s, 2])
-            if res <= best:
-                t = -x * sn + y * c
-                if segs[s, 3] <= t <= segs[s, 4]:
-                    best = res
-                    out[i] = s
+        dx = world[i, 0] - cam_x
+        dy = world[i, 1] - cam_y
+        best[i] = base + per_m2 * (dx * dx + dy * dy)
+    for s in range(segs.shape[0]):
+        c = np.float32(segs[s, 0])
+        sn = np.float32(segs[s, 1])
+        d = np.float32(segs[s, 2])
+        lo = np.float32(segs[s, 3])
+        hi = np.float32(segs[s, 4])
+        for i in range(m):
+            x = world[i, 0]
+            y = world[i, 1]
+            res = abs(x * c + y * sn - d)
+            t = y * c - x * sn
+            ok = (res <= best[i]) & (t >= lo) & (t <= hi)
+            best[i] = res if ok else best[i]
+            out[i] = s if ok else out[i]
     return out
 
 
