@@ -131,6 +131,20 @@ def _segment_from_cells(cells: np.ndarray, cell_xy: np.ndarray, cell_w: np.ndarr
 
 
 @nb.njit(cache=True)
+def _gap_bin(
+    vx: float, vy: float, nx: float, ny: float, d_rel: float, tc: float, g0: float, scale: float
+) -> tuple[int, float]:
+    """(bin, ray parameter at the line) of a horizontal ray direction; bin -1: misses."""
+    den = vx * nx + vy * ny
+    if den * d_rel <= 0.0:
+        return -1, 0.0  # parallel to the line or pointing away from it
+    lam = d_rel / den
+    t = tc + lam * (vy * nx - vx * ny)  # along-line coordinate where the ray meets it
+    k = math.floor((t - g0) * scale)
+    return k, lam
+
+
+@nb.njit(cache=True)
 def _gap_evidence(
     points: np.ndarray,
     valid: np.ndarray,
@@ -139,19 +153,22 @@ def _gap_evidence(
     rx: np.ndarray,
     ry: np.ndarray,
     line: np.ndarray,
-    e0: np.ndarray,
-    e1: np.ndarray,
+    g0: float,
+    g1: float,
     bins: int,
     base: float,
     per_m2: float,
     margin: float,
+    c0: int,
+    c1: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per bearing bin across a gap: (free, covered) (see :class:`_FreeSpace`).
+    """Per bin of the gap [g0, g1] along the line: (free, covered) (see :class:`_FreeSpace`).
 
-    ``line`` = (cos alpha, sin alpha, d); ``e0``, ``e1`` are the map rays from the camera
-    to the gap's ends, counter-clockwise; the range tolerance at r is ``base + per_m2 r^2``.
-    ``rx``, ``ry`` are the grid's ray slopes (x / z per column, y / z per row): they give
-    the direction of pixels without a reading, so the top of the view is known.
+    Only the grid columns c0..c1 - 1 (those the gap projects to) are read.
+    ``line`` = (cos alpha, sin alpha, d); the range tolerance at r is ``base + per_m2 r^2``.
+    ``rx``, ``ry`` are the grid's ray slopes (x / z per column, y / z per row): the rays of
+    the image border give the top of the view along each bin, reading or not. ``margin``
+    is on the tangent of the elevation.
     """
     h, w = valid.shape
     beyond = np.zeros(bins, dtype=np.bool_)
@@ -162,38 +179,37 @@ def _gap_evidence(
     nx, ny = line[0], line[1]
     cx, cy = wfc[0, 3], wfc[1, 3]
     d_rel = line[2] - (nx * cx + ny * cy)
-    b0 = math.atan2(e0[1], e0[0])
-    span = math.atan2(e0[0] * e1[1] - e0[1] * e1[0], e0[0] * e1[0] + e0[1] * e1[1])
+    tc = cy * nx - cx * ny  # the camera's along-line coordinate
+    scale = bins / (g1 - g0)
+    # top of the view: the top row and the side columns of the image
+    for e in range(w + 2 * h):
+        if e < w:
+            r, c = 0, e
+        elif e < w + h:
+            r, c = e - w, 0
+        else:
+            r, c = e - w - h, w - 1
+        x, y = rx[c], ry[r]
+        vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2]
+        vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2]
+        vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2]
+        k, _ = _gap_bin(vx, vy, nx, ny, d_rel, tc, g0, scale)
+        if 0 <= k < bins:
+            view_top[k] = max(view_top[k], vz / math.sqrt(vx * vx + vy * vy))
     for r in range(h):
-        for c in range(w):
-            if valid[r, c]:
-                x = points[r, c, 0]
-                y = points[r, c, 1]
-                q = points[r, c, 2]
-            else:
-                x = rx[c]
-                y = ry[r]
-                q = 1.0
-            vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2] * q
-            vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q
-            vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2] * q
-            if e0[0] * vy - e0[1] * vx < 0 or vx * e1[1] - vy * e1[0] < 0:
-                continue
-            rh = math.sqrt(vx * vx + vy * vy)
-            if rh < 1e-9:
-                continue
-            rel = math.atan2(vy, vx) - b0
-            if rel < 0:
-                rel += 2.0 * math.pi
-            k = min(int(rel / span * bins), bins - 1)
-            elev = math.atan2(vz, rh)
-            view_top[k] = max(view_top[k], elev)
+        for c in range(c0, c1):
             if not valid[r, c]:
                 continue
-            cos_inc = (vx * nx + vy * ny) / rh
-            if cos_inc * d_rel <= 0:
-                continue  # this bearing never meets the line
-            r_line = d_rel / cos_inc
+            x = points[r, c, 0]
+            y = points[r, c, 1]
+            q = points[r, c, 2]
+            vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2] * q
+            vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2] * q
+            k, lam = _gap_bin(vx, vy, nx, ny, d_rel, tc, g0, scale)
+            if k < 0 or k >= bins:
+                continue
+            rh = math.sqrt(vx * vx + vy * vy)
+            r_line = lam * rh
             tol = base + per_m2 * r_line * r_line
             if rh > r_line + tol:
                 beyond[k] = True
@@ -202,10 +218,11 @@ def _gap_evidence(
                     on[k] = True
                 else:
                     front[k] = True
-                    occ_top[k] = max(occ_top[k], elev)
+                    vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2] * q
+                    occ_top[k] = max(occ_top[k], vz / rh)
     free = beyond & ~on
-    # an occluder covers a bearing only if it reaches the top of the view: above a low
-    # one the wall, if it were there, would have been seen
+    # an occluder covers a bin only if it reaches the top of the view: above a low one
+    # the wall, if it were there, would have been seen
     tall = occ_top >= view_top - margin
     covered = on | (front & ~beyond & tall)
     return free, covered
@@ -216,6 +233,15 @@ def _segment_from_fit(s: LineSegment2D) -> MapSegment:
     u = np.array([-math.sin(s.alpha), math.cos(s.alpha)])
     t0, t1 = sorted((float(s.start @ u), float(s.end @ u)))
     return MapSegment(s.alpha, s.d, t0, t1, np.asarray(s.indices), float(s.weight))
+
+
+def _affine(i: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
+    """Least-squares v = a i + b evaluated at 0..n-1 (constant if i does not vary)."""
+    i = i.astype(np.float64)
+    di = i - i.mean()
+    var = float(di @ di)
+    a = float(di @ (v - v.mean())) / var if var > 0 else 0.0
+    return a * (np.arange(n) - i.mean()) + v.mean()
 
 
 class _FreeSpace:
@@ -236,51 +262,68 @@ class _FreeSpace:
         world_from_camera: np.ndarray,
         base: float,
         per_m2: float,
+        top: float,
     ) -> None:
         self.points = points
         self.valid = valid
         self.kind = kind
         self.wfc = np.ascontiguousarray(world_from_camera[:3], dtype=np.float64)
-        self.cam = self.wfc[:2, 3].copy()
         self.base = base
         self.per_m2 = per_m2
+        self.top = top  # max_height: the wall is looked for up to there
         self._rays: tuple[np.ndarray, np.ndarray, float] | None = None
 
     def _grid_rays(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Ray slopes of the grid from its valid points: x / z and y / z are affine in the
-        column and the row (pinhole), so a least-squares fit recovers them exactly."""
+        column and the row (pinhole), so a least-squares line recovers them exactly."""
         if self._rays is None:
             h, w = self.valid.shape
-            rr, cc = np.nonzero(self.valid)
-            step = max(1, rr.size // 4096)
-            rr, cc = rr[::step], cc[::step]
-            p = self.points[rr, cc].astype(np.float64)
-            ax = np.polyfit(cc, p[:, 0] / p[:, 2], 1) if np.ptp(cc) > 0 else (0.0, 0.0)
-            ay = np.polyfit(rr, p[:, 1] / p[:, 2], 1) if np.ptp(rr) > 0 else (0.0, 0.0)
-            rx = np.polyval(ax, np.arange(w)).astype(np.float64)
-            ry = np.polyval(ay, np.arange(h)).astype(np.float64)
-            margin = 3.0 * max(abs(float(ay[0])), 1e-4)  # three grid rows
+            step = 4
+            sub = self.valid[::step, ::step]
+            if np.count_nonzero(sub) < 16:
+                step, sub = 1, self.valid
+            rr, cc = np.nonzero(sub)
+            p = self.points[::step, ::step][rr, cc].astype(np.float64)
+            rr, cc = rr * step, cc * step
+            rx = _affine(cc, p[:, 0] / p[:, 2], w)
+            ry = _affine(rr, p[:, 1] / p[:, 2], h)
+            margin = 3.0 * abs(float(ry[-1] - ry[0])) / max(h - 1, 1)  # three grid rows
             self._rays = (rx, ry, margin)
         return self._rays
+
+    def _columns(
+        self, alpha: float, d: float, g0: float, g1: float, rx: np.ndarray
+    ) -> tuple[int, int]:
+        """Grid columns the gap projects to (its ends from the floor to max_height), padded."""
+        w = rx.size
+        slope = float(rx[-1] - rx[0]) / max(w - 1, 1)
+        if slope == 0:
+            return 0, w
+        n = np.array([math.cos(alpha), math.sin(alpha)])
+        u = np.array([-n[1], n[0]])
+        ends = np.array([d * n + g0 * u, d * n + g1 * u])
+        world = np.array([[e[0], e[1], z] for e in ends for z in (0.0, self.top)])
+        rot, t = self.wfc[:, :3], self.wfc[:, 3]
+        cam = (world - t) @ rot  # camera coordinates: R^T (p - t)
+        if np.any(cam[:, 2] <= 1e-6):
+            return 0, w
+        cols = (cam[:, 0] / cam[:, 2] - float(rx[0])) / slope
+        lo = max(0, math.floor(float(cols.min())) - 2)
+        hi = min(w, math.ceil(float(cols.max())) + 3)
+        return lo, max(lo, hi)
 
     def covered_share(
         self, alpha: float, d: float, g0: float, g1: float, bins: int
     ) -> tuple[float, float]:
-        """(free share, covered share) of ``bins`` bearings across the gap [g0, g1]."""
-        n = np.array([math.cos(alpha), math.sin(alpha)])
-        u = np.array([-n[1], n[0]])
-        e0 = d * n + g0 * u - self.cam
-        e1 = d * n + g1 * u - self.cam
-        d_rel = d - float(n @ self.cam)
-        cross01 = e0[0] * e1[1] - e0[1] * e1[0]
-        if abs(d_rel) < 1e-6 or abs(cross01) < 1e-12:
-            return 1.0, 0.0  # camera on the line: nothing can be decided
-        if cross01 < 0:
-            e0, e1 = e1, e0
+        """(free share, covered share) of ``bins`` bins across the gap [g0, g1]."""
+        if g1 <= g0:
+            return 0.0, 1.0
         rx, ry, margin = self._grid_rays()
+        c0, c1 = self._columns(alpha, d, g0, g1, rx)
         free, covered = _gap_evidence(
-            self.points, self.valid, self.kind, self.wfc, rx, ry, np.array([n[0], n[1], d]),
-            e0, e1, bins, self.base, self.per_m2, margin,
+            self.points, self.valid, self.kind, self.wfc, rx, ry,
+            np.array([math.cos(alpha), math.sin(alpha), d]), g0, g1, bins,
+            self.base, self.per_m2, margin, c0, c1,
         )  # fmt: skip
         return float(free.mean()), float(covered.mean())
 
@@ -751,7 +794,7 @@ def extract_features(
         if len(segs) > 1:
             free_space = _FreeSpace(
                 pts32, valid_c, kind, world_from_camera, params.inlier_distance + fc.map_cell,
-                params.inlier_distance_per_m2,
+                params.inlier_distance_per_m2, fc.max_height,
             )  # fmt: skip
             segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
         timer.lap("merge")
