@@ -63,8 +63,16 @@ class Scene:
         return index / self.rate
 
     def pose(self, index: int) -> Pose2:
-        """Robot pose (world_from_local) of frame ``index``; the identity for frame 0."""
-        return self.path.pose(self.timestamp(index))
+        """Robot pose (world_from_local) of frame ``index``; the identity for frame 0.
+
+        Past the scene's default frame count the robot drives the path back and forth
+        (reversing at each end), so long runs keep moving (cost-growth benchmarks)."""
+        t = self.timestamp(index)
+        duration = (self.frames - 1) / self.rate
+        if duration > 0 and t > duration:
+            tau = math.fmod(t, 2.0 * duration)
+            t = tau if tau <= duration else 2.0 * duration - tau
+        return self.path.pose(t)
 
     def world_from_camera(self, index: int) -> np.ndarray:
         """4x4 camera-to-world transform of frame ``index``."""
@@ -125,7 +133,7 @@ def corner() -> Scene:
     return _scene(
         "corner",
         "a very cluttered corner of a room, ~1.5 m of travel towards it (paper CORNER)",
-        walls, clutter, start, Mount(0.88, math.radians(18.0), math.radians(1.5)), path,
+        walls, clutter, start, Mount(0.88, math.radians(10.0), math.radians(1.5)), path,
         150, 15.0, 0.35, "carpet_tiles", 2.6,
     )  # fmt: skip
 
@@ -149,7 +157,7 @@ def lab() -> Scene:
     return _scene(
         "lab",
         "tables and chairs along the walls of a room, ~1.5 m of travel (paper LAB)",
-        walls, clutter, start, Mount(0.78, math.radians(14.0), math.radians(0.5)), path,
+        walls, clutter, start, Mount(0.78, math.radians(8.0), math.radians(0.5)), path,
         150, 15.0, 0.208, "planks", 2.7,
     )  # fmt: skip
 
