@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "run": "psmscene.cli.run",
     "demo": "psmscene.cli.demo",
     "track": "psmscene.cli.track",
+    "features": "psmscene.cli.features",
 }
 
 
