@@ -74,15 +74,15 @@ def test_ekf_handles_the_alpha_wrap() -> None:
 
 
 def test_occluding_endpoint_moves_to_the_observed_end() -> None:
-    # a wall ending (occluding) at x = 1.0; the hypothesis has its end at x = 0.85
-    surfaces = [Surface(np.array([-3.0, 2.0]), np.array([1.0, 2.0]), 2.5)]
+    # a wall ending (occluding) at x = 0.6, in view; the hypothesis has its end at x = 0.45
+    surfaces = [Surface(np.array([-3.0, 2.0]), np.array([0.6, 2.0]), 2.5)]
     cam = np.array([0.0, 0.0])
     pts, feats = observe(surfaces, cam, math.pi / 2)
     prof = build_profile(pts, cam, math.pi / 2, math.radians(57), CFG.freespace)
     w = Wall.through(
         0,
         np.array([-1.0, 2.0]),
-        np.array([0.85, 2.0]),
+        np.array([0.45, 2.0]),
         EndpointType.INDEFINITE,
         EndpointType.OCCLUDING,
     )
@@ -96,6 +96,34 @@ def test_occluding_endpoint_moves_to_the_observed_end() -> None:
         for e in (s.start, s.end)
         if e.type is EndpointType.OCCLUDING
     ]
-    assert ends and abs(ends[0][0] - 1.0) < 0.05
-    t = along_line(h.walls[0].alpha, h.walls[0].d, np.array([[1.0, 2.0]]))
+    assert ends and abs(ends[0][0] - 0.6) < 0.05
+    t = along_line(h.walls[0].alpha, h.walls[0].d, np.array([[0.6, 2.0]]))
     assert h.walls[0].segment_containing(float(t[0]), 0.06) is not None
+
+
+def test_occluding_endpoint_does_not_follow_the_edge_of_view() -> None:
+    # the far side of a doorway (x = 2.9) on the wall y = 1: as the robot drives past, the
+    # image border sweeps along the wall; feature ends cut by the border are no measurement
+    surfaces = [
+        Surface(np.array([-4.0, 1.0]), np.array([2.0, 1.0]), 2.5),
+        Surface(np.array([2.9, 1.0]), np.array([9.0, 1.0]), 2.5),
+    ]
+    w = Wall.through(
+        0,
+        np.array([2.9, 1.0]),
+        np.array([8.0, 1.0]),
+        EndpointType.OCCLUDING,
+        EndpointType.INDEFINITE,
+    )
+    w.cov = np.diag([1e-4, 1e-3])
+    h = PSMHypothesis(0, [w])
+    fov = math.radians(57)
+    for x in np.arange(0.0, 3.0, 0.1):
+        cam = np.array([x, 0.0])
+        pts, feats = observe(surfaces, cam, 0.0)
+        refine_hypothesis(h, feats, [0], build_profile(pts, cam, 0.0, fov, CFG.freespace), CFG)
+    occ = [
+        e for s in h.walls[0].segments for e in (s.start, s.end) if e.type is EndpointType.OCCLUDING
+    ]
+    assert occ
+    assert min(abs(h.walls[0].point(e.t)[0] - 2.9) for e in occ) < 0.1

@@ -90,14 +90,29 @@ def refine_endpoints(
     if not members or not wall.segments:
         return
     intervals = sorted(_feature_interval(wall, features[i]) for i in members)
-    feature_ends = np.array([t for iv in intervals for t in iv])
-    # occluding endpoints: the nearest projected feature end within the gate
+    # occluding endpoints: measured by the nearest feature end on the same side (a start by
+    # a start) within the gate -- only ends the camera sees past, not ends cut by the image
+    # border or by clutter in front (those would drag the endpoint along with the view)
+    starts = np.array(
+        [
+            t0
+            for t0, _ in intervals
+            if end_type(wall.alpha, wall.d, t0, -1.0, profile, cfg) is EndpointType.OCCLUDING
+        ]
+    )
+    ends = np.array(
+        [
+            t1
+            for _, t1 in intervals
+            if end_type(wall.alpha, wall.d, t1, +1.0, profile, cfg) is EndpointType.OCCLUDING
+        ]
+    )
     for s in wall.segments:
-        for e in (s.start, s.end):
-            if e.type is not EndpointType.OCCLUDING:
+        for e, candidates in ((s.start, starts), (s.end, ends)):
+            if e.type is not EndpointType.OCCLUDING or candidates.size == 0:
                 continue
-            k = int(np.argmin(np.abs(feature_ends - e.t)))
-            z = float(feature_ends[k])
+            k = int(np.argmin(np.abs(candidates - e.t)))
+            z = float(candidates[k])
             if abs(z - e.t) > g.endpoint_gate:
                 continue
             var = (e.var if e.var > 0 else g.endpoint_var) + g.endpoint_process_var
