@@ -118,9 +118,9 @@ def test_occluding_endpoint_does_not_follow_the_edge_of_view() -> None:
     w.cov = np.diag([1e-4, 1e-3])
     h = PSMHypothesis(0, [w])
     fov = math.radians(57)
-    for x in np.arange(0.0, 3.0, 0.1):
+    for x in np.arange(0.0, 3.0, 0.02):  # 2 cm a frame, like a robot at 0.3 m/s, 15 Hz
         cam = np.array([x, 0.0])
-        pts, feats = observe(surfaces, cam, 0.0)
+        pts, feats = observe(surfaces, cam, 0.0, n_rays=200)
         refine_hypothesis(h, feats, [0], build_profile(pts, cam, 0.0, fov, CFG.freespace), CFG)
     occ = [
         e for s in h.walls[0].segments for e in (s.start, s.end) if e.type is EndpointType.OCCLUDING
