@@ -1,0 +1,83 @@
+"""End to end: `psmscene run` on short synthetic scenes writes CONTRACT.md section 2 and
+meets accuracy floors; the streaming API gives the same kind of result frame by frame."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from psmscene.cli import main
+from psmscene.io.labels import read_label_png
+from psmscene.io.ply import read_ply
+from psmscene.io.trajectory import read_tum_trajectory
+from psmscene.synth.cache import cached_scene
+
+
+@pytest.mark.slow
+def test_run_writes_the_contract_and_meets_accuracy_floors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    seq = cached_scene("corner", seed=0, frames=30)
+    out = tmp_path / "out"
+    assert main(["run", str(seq), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    doc = json.loads((out / "interpretation.json").read_text())
+    assert doc["frames"] == 30
+    assert set(doc["ground"]) >= {"normal_camera", "height"}
+    assert abs(doc["ground"]["height"] - 0.88) < 0.02
+    for w in doc["walls"]:
+        assert -math.pi / 2 < w["alpha"] <= math.pi / 2 and 0 <= w["id"] < 65000
+        for s in w["segments"]:
+            assert s["start_type"] in ("dihedral", "occluding", "indefinite")
+            assert s["end_type"] in ("dihedral", "occluding", "indefinite")
+    assert doc["clutter"], "a cluttered corner leaves clutter"
+    for c in doc["clutter"]:
+        pts, _ = read_ply(out / c["ply"])
+        assert len(pts) == c["points"] and np.allclose(pts.mean(axis=0), c["centroid"], atol=1e-3)
+    traj = read_tum_trajectory(out / "trajectory.txt")
+    assert len(traj) == 30
+    for i in (0, 10, 20):
+        stem = f"{i / 15:.6f}"
+        for kind in ("plane", "scene"):
+            lab = read_label_png(out / "labels" / kind / f"{stem}.png")
+            assert lab.shape == (480, 640)
+    assert not (out / "labels" / "plane" / f"{1 / 15:.6f}.png").exists()
+    assert (out / "map.png").stat().st_size > 10_000
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["frames_scored"] == 3
+    assert metrics["plane_accuracy"] >= 0.95
+    assert metrics["scene_accuracy"] >= 0.90
+    assert metrics["ate_rmse"] <= 0.03
+
+
+def test_run_on_a_missing_folder_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["run", str(tmp_path / "nope"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "nope" in err[0]
+    assert not (tmp_path / "o" / "interpretation.json").exists()
+
+
+@pytest.mark.slow
+def test_streaming_api_recovers_the_room_walls() -> None:
+    from psmscene.config import Config
+    from psmscene.interpret import Interpreter
+    from psmscene.io.sequence import open_sequence
+    from psmscene.psm.model import walls_from_json
+    from psmscene.wallscore import compare_walls
+
+    seq_path = cached_scene("empty_room", seed=0, frames=20)
+    interp = Interpreter(Config())
+    results = [interp.step(frame) for frame in open_sequence(seq_path)]
+    assert [r.index for r in results] == list(range(20))
+    assert all(r.hypotheses <= Config().hypotheses.max_hypotheses for r in results)
+    truth = walls_from_json(json.loads((seq_path / "gt" / "psm.json").read_text())["walls"])
+    matches = compare_walls(results[-1].model.walls, truth)
+    found = [m for m in matches if m.pred_id is not None and m.offset_error < 0.05]
+    assert len(found) >= 2  # the walls in view, within 5 cm
+    assert all(math.degrees(m.angle_error) <= 2.0 for m in found)
