@@ -1,0 +1,159 @@
+"""`psmscene bench [SEQ ...]`: per-stage timing of the pipeline, one core, JSON to compare.
+
+For every sequence (default: the five built-in synthetic scenes, rendered and cached on
+first use) it runs the whole pipeline frame by frame, on one thread, labels painted every
+``--label-every`` frames as `psmscene run` does, and reports per stage the median and 95th
+percentile milliseconds per frame, frames per second end to end (decoding included), the
+hypothesis count, peak memory and the machine. ``--json PATH`` writes the same as JSON.
+"""
+
+from __future__ import annotations
+
+import os
+
+# one core: set before numpy / OpenCV / numba load their thread pools
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import resource  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+SCENES = ("corner", "lab", "corridor", "intersection", "empty_room")
+STAGES = ("decode", "backproject", "ground", "pose", "features", "hypotheses", "labels")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "bench",
+        help="per-stage timing of the pipeline on sequences (one core)",
+        description="Time every stage of the pipeline, one core, on sequences (default: the "
+        "five built-in synthetic scenes). Medians and p95 in ms per 640x480 frame.",
+    )
+    p.add_argument("seqs", nargs="*", type=Path, metavar="SEQ", help="sequence folders")
+    p.add_argument("--frames", type=int, default=None, help="at most N frames per sequence")
+    p.add_argument("--label-every", type=int, default=10, help="paint labels every N frames")
+    p.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
+    p.add_argument("--config", type=Path, default=None, help="TOML configuration")
+    return p
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    import numpy as np
+
+    if not values:
+        return {"median_ms": float("nan"), "p95_ms": float("nan")}
+    arr = 1000.0 * np.asarray(values)
+    return {"median_ms": float(np.median(arr)), "p95_ms": float(np.percentile(arr, 95))}
+
+
+def bench_sequence(path: Path, cfg: Any, frames: int | None, label_every: int) -> dict[str, Any]:
+    """Time the pipeline on one sequence; returns the per-stage statistics."""
+    import numpy as np
+
+    from psmscene.interpret import Interpreter
+    from psmscene.io.sequence import open_sequence
+
+    seq = open_sequence(path)
+    n = len(seq) if frames is None else min(frames, len(seq))
+    interp = Interpreter(cfg)
+    per_stage: dict[str, list[float]] = {s: [] for s in STAGES}
+    totals: list[float] = []
+    hyps: list[int] = []
+    start = time.perf_counter()
+    for i in range(n):
+        t0 = time.perf_counter()
+        frame = seq.read(i)
+        t1 = time.perf_counter()
+        result = interp.step(frame, labels=i % label_every == 0)
+        t2 = time.perf_counter()
+        per_stage["decode"].append(t1 - t0)
+        for k, v in result.timings.items():
+            per_stage[k].append(v)
+        totals.append(t2 - t0)
+        hyps.append(result.hypotheses)
+    elapsed = time.perf_counter() - start
+    stats = {k: _percentiles(v) for k, v in per_stage.items()}
+    stats["labels"]["per_frame_ms"] = 1000.0 * sum(per_stage["labels"]) / max(n, 1)
+    total = _percentiles(totals)
+    return {
+        "sequence": str(path),
+        "frames": n,
+        "stages": stats,
+        "total": total,
+        "fps": n / elapsed if elapsed > 0 else float("nan"),
+        "fps_median": 1000.0 / total["median_ms"] if total["median_ms"] > 0 else float("nan"),
+        "hypotheses_median": float(np.median(hyps)) if hyps else 0.0,
+        "hypotheses_max": int(max(hyps)) if hyps else 0,
+    }
+
+
+def machine() -> dict[str, Any]:
+    import cv2
+    import numpy as np
+
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    import cv2
+
+    from psmscene.config import Config
+
+    cv2.setNumThreads(1)
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):
+        pass
+    cfg = Config.load(args.config) if args.config else Config()
+    seqs: list[Path] = list(args.seqs)
+    if not seqs:
+        from psmscene.synth.cache import cached_scene
+
+        seqs = [cached_scene(name) for name in SCENES]
+    results = []
+    for path in seqs:
+        r = bench_sequence(path, cfg, args.frames, args.label_every)
+        results.append(r)
+        st = r["stages"]
+        line = "  ".join(f"{k} {st[k]['median_ms']:.1f}" for k in STAGES)
+        print(
+            f"{Path(r['sequence']).name}: {r['frames']} frames, {r['fps']:.1f} fps "
+            f"(median frame {r['total']['median_ms']:.1f} ms, p95 {r['total']['p95_ms']:.1f}), "
+            f"hypotheses {r['hypotheses_median']:.0f} (max {r['hypotheses_max']})"
+        )
+        print(f"  median ms: {line}  (labels amortised {st['labels']['per_frame_ms']:.1f})")
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    import numpy as np
+
+    medians = [r["total"]["median_ms"] for r in results]
+    summary = {
+        "median_frame_ms": float(np.median(medians)),
+        "fps_of_median": 1000.0 / float(np.median(medians)),
+        "peak_memory_mb": peak_mb,
+    }
+    print(
+        f"overall: median of the sequences' median frame {summary['median_frame_ms']:.1f} ms "
+        f"({summary['fps_of_median']:.1f} fps), peak memory {peak_mb:.0f} MB"
+    )
+    if args.json:
+        from psmscene.io.atomic import write_json_atomic
+
+        write_json_atomic(
+            args.json, {"machine": machine(), "summary": summary, "sequences": results}
+        )
+        print(f"wrote {args.json}")
+    return 0
