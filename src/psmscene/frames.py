@@ -135,7 +135,7 @@ class PoseEstimate:
     delta: Pose2  # motion since the previous frame: pose = previous_pose * delta
     correspondences: int = 0  # KLT tracks that survived the forward-backward check
     inliers: int = 0  # of those, RANSAC inliers of the 3-DoF fit
-    icp_residual: float = float("nan")  # RMS point-to-point residual after ICP, metres
+    icp_residual: float = float("nan")  # RMS point-to-plane residual after ICP, metres
     predicted: bool = False  # True: too few correspondences, constant motion was used
     quality: str = "good"  # "good", "poor" (model does not hold / weak fit) or "lost"
 
