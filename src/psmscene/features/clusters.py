@@ -48,7 +48,10 @@ def _close(points: np.ndarray, r0: int, c0: int, r1: int, c1: int, d2: float) ->
 @nb.njit(cache=True)
 def _link(parent: np.ndarray, cur: int, j: int) -> int:
     """Union of the set of root ``cur`` (or none: -1) with pixel j's set; the new root."""
-    rj = _find(parent, j)
+    pj = parent[j]
+    if pj == cur:  # the common case: j already points at the current root
+        return cur
+    rj = pj if parent[pj] == pj else _find(parent, pj)
     if cur < 0 or rj == cur:
         return rj
     if rj < cur:  # the smaller index is the root: labels follow raster order

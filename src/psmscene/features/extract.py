@@ -444,25 +444,26 @@ def _bin_cells(
     (more than ``max_cells`` cells).
     """
     m = world.shape[0]
-    inv = 1.0 / cell
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
+    inv = np.float32(1.0 / cell)
+    ix = np.empty(m, dtype=np.int64)
+    iy = np.empty(m, dtype=np.int64)
+    big = 1 << 40
+    x0, y0, x1, y1 = big, big, -big, -big
     for i in range(m):
-        if z[i] < min_z:
-            continue
-        x0 = min(x0, world[i, 0])
-        x1 = max(x1, world[i, 0])
-        y0 = min(y0, world[i, 1])
-        y1 = max(y1, world[i, 1])
+        a = int(np.floor(world[i, 0] * inv))
+        b = int(np.floor(world[i, 1] * inv))
+        ix[i] = a
+        iy[i] = b
+        if z[i] >= min_z:
+            x0 = min(x0, a)
+            x1 = max(x1, a)
+            y0 = min(y0, b)
+            y1 = max(y1, b)
     if x0 > x1:  # no point high enough
         e = np.zeros(0)
         return np.full(m, -1, dtype=np.int64), np.zeros(0, dtype=np.int64), e, e, e
-    i0 = math.floor(x0 * inv)
-    j0 = math.floor(y0 * inv)
-    nx = int(math.floor(x1 * inv) - i0) + 1
-    ny = int(math.floor(y1 * inv) - j0) + 1
+    nx = x1 - x0 + 1
+    ny = y1 - y0 + 1
     if nx * ny > max_cells:
         e = np.zeros(0)
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), e, e, e
@@ -475,7 +476,7 @@ def _bin_cells(
             cell_of[i] = -1
             continue
         zref += z[i]
-        key = (math.floor(world[i, 1] * inv) - j0) * nx + (math.floor(world[i, 0] * inv) - i0)
+        key = (iy[i] - y0) * nx + (ix[i] - x0)
         c = grid[key]
         if c < 0:
             c = k
@@ -521,11 +522,15 @@ def _assign(
     segment (vectorised by LLVM).
     """
     m = world.shape[0]
+    px = np.empty(m, dtype=np.float32)
+    py = np.empty(m, dtype=np.float32)
     best = np.empty(m, dtype=np.float32)
-    out = np.full(m, -1, dtype=np.int64)
+    out = np.full(m, -1, dtype=np.int32)
     for i in range(m):
-        dx = world[i, 0] - cam_x
-        dy = world[i, 1] - cam_y
+        px[i] = world[i, 0]
+        py[i] = world[i, 1]
+        dx = px[i] - cam_x
+        dy = py[i] - cam_y
         best[i] = base + per_m2 * (dx * dx + dy * dy)
     for s in range(segs.shape[0]):
         c = np.float32(segs[s, 0])
@@ -533,15 +538,16 @@ def _assign(
         d = np.float32(segs[s, 2])
         lo = np.float32(segs[s, 3])
         hi = np.float32(segs[s, 4])
+        si = np.int32(s)
         for i in range(m):
-            x = world[i, 0]
-            y = world[i, 1]
+            x = px[i]
+            y = py[i]
             res = abs(x * c + y * sn - d)
             t = y * c - x * sn
             ok = (res <= best[i]) & (t >= lo) & (t <= hi)
             best[i] = res if ok else best[i]
-            out[i] = s if ok else out[i]
-    return out
+            out[i] = si if ok else out[i]
+    return out.astype(np.int64)
 
 
 @nb.njit(cache=True)
@@ -653,6 +659,21 @@ def _map_cells_sparse(
     return cell_of, counts, mx, my, var
 
 
+@nb.njit(cache=True)
+def _height_histogram(
+    z: np.ndarray, start: float, floor: float, top: float, step: float, bins: int
+) -> tuple[np.ndarray, int]:
+    """Histogram of the heights in (start, top] and the count of those above ``floor``."""
+    hist = np.zeros(bins, dtype=np.int64)
+    n_up = 0
+    for v in z:
+        if start < v <= top:
+            hist[min(int((v - start) / step), bins - 1)] += 1
+            if v > floor:
+                n_up += 1
+    return hist, n_up
+
+
 def _ceiling_height(z: np.ndarray, floor: float, stride: int, fc: FeatureConfig) -> float | None:
     """Height of a ceiling seen below ``max_height``, or None (module doc 2).
 
@@ -660,14 +681,10 @@ def _ceiling_height(z: np.ndarray, floor: float, stride: int, fc: FeatureConfig)
     histogram starts 3 bins lower so a band cut by ``floor`` is not a peak.
     """
     start = floor - 3 * fc.ceiling_bin
-    zz = z[(z > start) & (z <= fc.max_height)]
-    n_up = int(np.count_nonzero(zz > floor))
+    bins = max(4, math.ceil((fc.max_height - start) / fc.ceiling_bin))
+    hist, n_up = _height_histogram(z, start, floor, fc.max_height, fc.ceiling_bin, bins)
     if full_resolution_count(n_up, stride) < fc.ceiling_min_points:
         return None
-    bins = max(4, math.ceil((fc.max_height - start) / fc.ceiling_bin))
-    hist = np.bincount(
-        np.minimum(((zz - start) / fc.ceiling_bin).astype(np.int64), bins - 1), minlength=bins
-    )
     peak3 = np.convolve(hist, np.ones(3, dtype=np.int64), mode="same")
     k = 4 + int(np.argmax(peak3[4:]))
     if peak3[k] < fc.ceiling_min_share * n_up:
