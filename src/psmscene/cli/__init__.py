@@ -20,7 +20,9 @@ COMMANDS: dict[str, str] = {
     "info": "psmscene.cli.info",
     "synth": "psmscene.cli.synth",
     "score": "psmscene.cli.score",
+    "run": "psmscene.cli.run",
     "demo": "psmscene.cli.demo",
+    "track": "psmscene.cli.track",
     "features": "psmscene.cli.features",
 }
 

@@ -1,0 +1,504 @@
+"""Generating PSM hypotheses from vertical-plane features (paper II-F).
+
+* **Wall candidates**: the vertical-plane features of a frame grouped into lines (collinear
+  features — a wall seen in pieces between clutter — make one candidate).
+* **Simple hypotheses** (first frame, and whenever the set is empty): one wall; two
+  parallel walls on opposite sides of the robot (a corridor); two or three walls, each
+  meeting its neighbour at a dihedral endpoint (a corner, an intersection).
+* **Children** (every ``children_every`` frames): a hypothesis combined with a simple
+  hypothesis of the current frame (the walls it lacks are added and joined to its walls
+  at dihedral endpoints); and *repairs*: where the camera sees through a wall, the wall
+  gets an opening, is shortened, or — if the camera sees through most of it — is removed
+  (:func:`repair_violations`).
+
+Physically impossible hypotheses (walls crossing, the robot inside a wall, a wall hiding
+what the camera observed) are rejected.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psmscene.config import Config
+from psmscene.frames import VerticalPlaneFeature
+from psmscene.geometry import (
+    along_line,
+    angle_difference,
+    intersect_lines,
+    line_normal,
+    normalize_line,
+    point_on_line,
+    signed_distance,
+)
+from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment, violated_intervals
+from psmscene.psm.model import (
+    Endpoint,
+    EndpointType,
+    PSMHypothesis,
+    Wall,
+    WallSegment,
+    validity_problems,
+)
+
+
+@dataclass
+class IdSource:
+    """Fresh ids for hypotheses and walls (unique over a run)."""
+
+    next_hypothesis: int = 0
+    next_wall: int = 0
+
+    def hypothesis(self) -> int:
+        self.next_hypothesis += 1
+        return self.next_hypothesis - 1
+
+    def wall(self) -> int:
+        self.next_wall = (self.next_wall + 1) % 65000
+        return (self.next_wall - 1) % 65000
+
+
+@dataclass(slots=True)
+class WallCandidate:
+    """A line on the map supported by one or more collinear vertical-plane features."""
+
+    alpha: float
+    d: float
+    t0: float  # extent of the supporting features along the line
+    t1: float
+    members: list[int] = field(default_factory=list)  # indices into the frame's features
+    support: float = 0.0  # total length of the members, metres
+
+    @property
+    def centre(self) -> np.ndarray:
+        return point_on_line(self.alpha, self.d, 0.5 * (self.t0 + self.t1))
+
+
+def _fit_line(points: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
+    """Weighted total-least-squares line through (N, 2) points."""
+    w = weights / weights.sum()
+    c = w @ points
+    q = points - c
+    cov = (q * w[:, None]).T @ q
+    _, evecs = np.linalg.eigh(cov)
+    n = evecs[:, 0]  # normal: smallest eigenvalue
+    alpha = math.atan2(n[1], n[0])
+    return normalize_line(alpha, float(n @ c))
+
+
+def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[WallCandidate]:
+    """Group the frame's vertical-plane features into lines (longest first)."""
+    g = cfg.hypotheses
+    order = sorted(range(len(features)), key=lambda i: -features[i].length)
+    cands: list[WallCandidate] = []
+    ends: list[list[np.ndarray]] = []
+    for i in order:
+        f = features[i]
+        if f.length < g.min_candidate_length:
+            continue
+        if f.is_capped(g.cap_margin, cfg.features.max_height):
+            continue  # the camera sees above it: not a floor-to-ceiling wall
+        for k, c in enumerate(cands):
+            if angle_difference(c.alpha, f.alpha) > g.candidate_angle:
+                continue
+            off = signed_distance(c.alpha, c.d, np.stack([f.start, f.end]))
+            if np.max(np.abs(off)) > g.candidate_offset:
+                continue
+            ends[k].extend([f.start, f.end])
+            c.members.append(i)
+            c.support += f.length
+            pts = np.stack(ends[k])
+            wts = np.repeat([features[j].length for j in c.members], 2)
+            c.alpha, c.d = _fit_line(pts, wts)
+            t = along_line(c.alpha, c.d, pts)
+            c.t0, c.t1 = float(t.min()), float(t.max())
+            break
+        else:
+            alpha, d = normalize_line(f.alpha, f.d)
+            t = along_line(alpha, d, np.stack([f.start, f.end]))
+            cands.append(WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length))
+            ends.append([f.start, f.end])
+    cands.sort(key=lambda c: -c.support)
+    return cands[: g.max_candidates]
+
+
+def end_type(
+    alpha: float, d: float, t_end: float, outward: float, profile: FreeSpaceProfile, cfg: Config
+) -> EndpointType:
+    """Type of a wall end seen in this frame: *occluding* if the camera sees past it (points
+    observed behind the wall's line just beyond the end, at most of the probes in view that
+    have observations), else *indefinite* (out of view, hidden by something nearer, or
+    nothing observed there)."""
+    g = cfg.hypotheses
+    fs = cfg.freespace
+    seen_past = informative = 0
+    for k in range(g.end_probes):
+        p = point_on_line(alpha, d, t_end + outward * g.end_probe_step * (k + 1))
+        rel = p - profile.origin
+        b = profile.bin_of(np.array([math.atan2(rel[1], rel[0])]))
+        if b[0] < 0 or profile.total[b[0]] == 0:
+            continue  # out of view, or nothing observed along this ray
+        informative += 1
+        r = float(np.hypot(rel[0], rel[1]))
+        ray = rel / max(r, 1e-9)
+        inc = max(abs(float(ray @ line_normal(alpha))), fs.min_incidence_cos)
+        margin = (fs.margin + fs.margin_per_m2 * r * r) / inc
+        behind = int(profile.count_beyond(b, np.array([r + margin]))[0])
+        if behind >= fs.min_points and behind >= fs.min_share * int(profile.total[b[0]]):
+            seen_past += 1
+    if seen_past and seen_past * 2 > informative:
+        return EndpointType.OCCLUDING
+    return EndpointType.INDEFINITE
+
+
+def wall_from_candidate(
+    c: WallCandidate, wall_id: int, profile: FreeSpaceProfile, cfg: Config
+) -> Wall:
+    """A one-segment wall over the candidate's extent, ends typed from the free space."""
+    g = cfg.hypotheses
+    start = Endpoint(c.t0, end_type(c.alpha, c.d, c.t0, -1.0, profile, cfg))
+    end = Endpoint(c.t1, end_type(c.alpha, c.d, c.t1, +1.0, profile, cfg))
+    for e in (start, end):
+        if e.type is EndpointType.OCCLUDING:
+            e.var = g.endpoint_var
+    cov = np.diag([g.wall_alpha_var, g.wall_d_var])
+    return Wall(wall_id, c.alpha, c.d, cov, [WallSegment(start, end)])
+
+
+def _corner(a: Wall, b: Wall, cfg: Config) -> tuple[float, float, int, int] | None:
+    """Where walls a and b could meet at a dihedral corner: (t on a, t on b, end of a, end of b)
+    with end 0 = start, 1 = end of the wall's extent; None if not plausible."""
+    g = cfg.hypotheses
+    if angle_difference(a.alpha, b.alpha) < g.min_corner_angle:
+        return None
+    x = intersect_lines(a.alpha, a.d, b.alpha, b.d)
+    if x is None:
+        return None
+    result = []
+    for w in (a, b):
+        t = float(along_line(w.alpha, w.d, x))
+        lo, hi = w.extent
+        length = hi - lo
+        # the corner must be near one end: beyond it by at most the gate, or inside the
+        # extent by at most a share of the length
+        inside = min(g.corner_gate_inside, g.corner_inside_share * length)
+        if lo - g.corner_gate <= t <= lo + inside:
+            result.append((t, 0))
+        elif hi - inside <= t <= hi + g.corner_gate:
+            result.append((t, 1))
+        else:
+            return None
+    (ta, ea), (tb, eb) = result
+    return ta, tb, ea, eb
+
+
+def _set_end(w: Wall, which: int, t: float, etype: EndpointType, partner: int | None) -> None:
+    """Move the first (which = 0) or last (1) end of ``w`` to ``t``; segments beyond go."""
+    if which == 0:
+        keep = [s for s in w.segments if s.end.t > t] or w.segments[:1]
+        keep[0].start = Endpoint(t, etype, 0.0, partner)
+    else:
+        keep = [s for s in w.segments if s.start.t < t] or w.segments[-1:]
+        keep[-1].end = Endpoint(t, etype, 0.0, partner)
+    w.segments = keep
+
+
+def join_at_corner(a: Wall, b: Wall, cfg: Config) -> bool:
+    """Extend or trim walls a and b to meet at a dihedral endpoint, if plausible."""
+    corner = _corner(a, b, cfg)
+    if corner is None:
+        return False
+    ta, tb, ea, eb = corner
+    _set_end(a, ea, ta, EndpointType.DIHEDRAL, b.id)
+    _set_end(b, eb, tb, EndpointType.DIHEDRAL, a.id)
+    return all(
+        s.end.t - s.start.t > cfg.hypotheses.min_wall_length for s in a.segments + b.segments
+    )
+
+
+def _has_dihedral(w: Wall, which: int) -> bool:
+    seg = w.segments[0] if which == 0 else w.segments[-1]
+    e = seg.start if which == 0 else seg.end
+    return e.type is EndpointType.DIHEDRAL
+
+
+def connect_corners(h: PSMHypothesis, cfg: Config) -> None:
+    """Join every pair of walls of ``h`` whose free ends meet plausibly at a corner."""
+    for a, b in itertools.combinations(h.walls, 2):
+        corner = _corner(a, b, cfg)
+        if corner is None:
+            continue
+        _, _, ea, eb = corner
+        if _has_dihedral(a, ea) or _has_dihedral(b, eb):
+            continue
+        join_at_corner(a, b, cfg)
+
+
+def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
+    """Does the point at ``t`` on ``w`` lie on a segment of another wall (a T-junction: the
+    wall cannot go on through it)?"""
+    p = w.point(t)
+    for o in others:
+        if o.id == w.id or angle_difference(o.alpha, w.alpha) < 0.2:
+            continue
+        if abs(float(signed_distance(o.alpha, o.d, p[None])[0])) > tol:
+            continue
+        if o.segment_containing(float(along_line(o.alpha, o.d, p)), tol) is not None:
+            return True
+    return False
+
+
+def is_short_and_bounded(w: Wall, cfg: Config, others: list[Wall] | None = None) -> bool:
+    """A wall whose both outer ends are known and whose extent is shorter than
+    ``min_bounded_wall_length``: a pillar or furniture face, not a wall. An end is known when
+    it is dihedral or occluding, or when it abuts another wall (it cannot go on through it)."""
+    if not w.segments:
+        return True
+    first, last = w.segments[0].start, w.segments[-1].end
+    if last.t - first.t >= cfg.hypotheses.min_bounded_wall_length:
+        return False
+    tol = cfg.hypotheses.abut_tolerance
+    for e in (first, last):
+        if e.type is EndpointType.INDEFINITE and not _abuts(w, e.t, others or [], tol):
+            return False
+    return True
+
+
+def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[int]:
+    """Ids of walls standing close in front of a parallel wall of ``h`` (as seen from the
+    camera) over an overlapping stretch: two walls that near, one behind the other, are not
+    architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe)."""
+    g = cfg.hypotheses
+    out: list[int] = []
+    cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
+    for a, b in itertools.combinations(h.walls, 2):
+        if (
+            angle_difference(a.alpha, b.alpha) > g.candidate_angle
+            or not a.segments
+            or not b.segments
+        ):
+            continue
+        sa = float(signed_distance(a.alpha, a.d, cam)[0])
+        # b's extent on a's line, and b's offset from a's line (on the camera's side > 0)
+        ends_b = b.point(np.array(b.extent))
+        off = signed_distance(a.alpha, a.d, ends_b) * math.copysign(1.0, sa)
+        if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
+            continue
+        # extents, open where an end is indefinite (the wall may go on behind clutter)
+        tb = along_line(a.alpha, a.d, ends_b)
+        b_lo_open, b_hi_open = (
+            b.segments[0].start.type is EndpointType.INDEFINITE,
+            b.segments[-1].end.type is EndpointType.INDEFINITE,
+        )
+        if tb[0] > tb[1]:  # b runs the other way along a's line
+            b_lo_open, b_hi_open = b_hi_open, b_lo_open
+        b_lo = -math.inf if b_lo_open else float(tb.min())
+        b_hi = math.inf if b_hi_open else float(tb.max())
+        lo, hi = a.extent
+        if a.segments[0].start.type is EndpointType.INDEFINITE:
+            lo = -math.inf
+        if a.segments[-1].end.type is EndpointType.INDEFINITE:
+            hi = math.inf
+        overlap = min(hi, b_hi) - max(lo, b_lo)
+        sep = float(np.mean(off))
+        if overlap < g.stack_min_overlap or abs(sep) >= g.min_wall_separation:
+            continue
+        if sep > 0 and sep < abs(sa):  # b between the camera and a
+            out.append(b.id)
+        elif sep < 0:  # a between the camera and b
+            out.append(a.id)
+    return out
+
+
+def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> bool:
+    """Physically possible (model.validity_problems), no short bounded walls, and hiding
+    nothing the camera observed."""
+    if validity_problems(h, profile.origin, cfg.visibility):
+        return False
+    if any(is_short_and_bounded(w, cfg, h.walls) for w in h.walls):
+        return False
+    if stacked_walls(h, profile.origin, cfg):
+        return False
+    for w in h.walls:
+        for s in w.segments:
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
+            if violated_intervals(rays, cfg.freespace):
+                return False
+    return True
+
+
+def simple_hypotheses(
+    candidates: list[WallCandidate],
+    profile: FreeSpaceProfile,
+    ids: IdSource,
+    frame_index: int,
+    cfg: Config,
+) -> list[PSMHypothesis]:
+    """The simple hypotheses of a frame (paper II-F): one wall, two parallel walls, or two
+    or three walls joined at dihedral endpoints; only the physically consistent ones."""
+    g = cfg.hypotheses
+    walls = [wall_from_candidate(c, ids.wall(), profile, cfg) for c in candidates]
+    sets: list[list[Wall]] = [[w.copy()] for w in walls]
+    cam = profile.origin
+    n = len(walls)
+    for i, j in itertools.combinations(range(n), 2):
+        a, b = walls[i], walls[j]
+        if angle_difference(a.alpha, b.alpha) <= g.candidate_angle:
+            sa = float(signed_distance(a.alpha, a.d, cam[None])[0])
+            sb = float(signed_distance(b.alpha, b.d, cam[None])[0])
+            sep = abs(sa - sb * math.cos(a.alpha - b.alpha))
+            if sa * sb * math.cos(a.alpha - b.alpha) < 0 and sep >= g.min_corridor_width:
+                sets.append([a.copy(), b.copy()])
+            continue
+        ac, bc = a.copy(), b.copy()
+        if join_at_corner(ac, bc, cfg):
+            sets.append([ac, bc])
+    for i, j, k in itertools.permutations(range(n), 3):
+        if i > k:  # a chain and its reverse are the same hypothesis
+            continue
+        a, b, c = walls[i].copy(), walls[j].copy(), walls[k].copy()
+        ab = _corner(a, b, cfg)
+        bc = _corner(b, c, cfg)
+        if ab is None or bc is None or ab[3] == bc[2]:
+            continue  # the middle wall must meet its neighbours at opposite ends
+        if join_at_corner(a, b, cfg) and join_at_corner(b, c, cfg):
+            sets.append([a, b, c])
+    out: list[PSMHypothesis] = []
+    seen: set[tuple] = set()
+    for ws in sets:
+        h = PSMHypothesis(ids.hypothesis(), ws, 0.0, None, frame_index)
+        sig = h.signature()
+        if sig in seen or not is_consistent(h, profile, cfg):
+            continue
+        seen.add(sig)
+        out.append(h)
+        if len(out) >= g.max_simple:
+            break
+    return out
+
+
+def _similar(w: Wall, other: Wall, cfg: Config) -> bool:
+    """Two walls on (nearly) the same line near w's extent."""
+    g = cfg.hypotheses
+    if angle_difference(w.alpha, other.alpha) > g.candidate_angle:
+        return False
+    lo, hi = w.extent
+    pts = point_on_line(w.alpha, w.d, np.array([lo, hi]))
+    return bool(np.max(np.abs(signed_distance(other.alpha, other.d, pts))) <= g.candidate_offset)
+
+
+def combine(
+    parent: PSMHypothesis,
+    simple: PSMHypothesis,
+    profile: FreeSpaceProfile,
+    ids: IdSource,
+    frame_index: int,
+    cfg: Config,
+) -> PSMHypothesis | None:
+    """A child of ``parent`` with the walls of ``simple`` that it lacks (paper II-F), joined
+    to its walls at dihedral endpoints; None if nothing new or not consistent."""
+    new_walls = [w for w in simple.walls if not any(_similar(w, pw, cfg) for pw in parent.walls)]
+    if not new_walls:
+        return None
+    child = parent.copy()
+    child.id = ids.hypothesis()
+    child.parent = parent.id
+    child.born = frame_index
+    added = {w.id for w in new_walls}
+    for w in new_walls:
+        nw = w.copy()
+        # corners with walls the child did not take are re-made against the child's walls
+        for seg in nw.segments:
+            for e in (seg.start, seg.end):
+                if e.type is EndpointType.DIHEDRAL and e.partner not in added:
+                    e.type, e.partner = EndpointType.INDEFINITE, None
+        child.walls.append(nw)
+    connect_corners(child, cfg)
+    child.update_dihedral_endpoints()
+    if not is_consistent(child, profile, cfg):
+        return None
+    return child
+
+
+def repair_violations(
+    h: PSMHypothesis, profile: FreeSpaceProfile, ids: IdSource, frame_index: int, cfg: Config
+) -> PSMHypothesis | None:
+    """If the camera sees through walls of ``h`` (or a wall turned out short and bounded),
+    the repaired child; else None.
+
+    A violated interval of a segment becomes an opening (the segment is split, the new ends
+    occluding); at a segment's end it shortens the segment; if it covers more than
+    ``max_violated_share`` of the rays that cross the segment, the segment is removed (a
+    wall without segments is removed). Dihedral partners of removed ends become occluding.
+    """
+    g = cfg.hypotheses
+    changed = False
+    child = h.copy()
+    for w in child.walls:
+        new_segments: list[WallSegment] = []
+        for s in w.segments:
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
+            intervals = violated_intervals(rays, cfg.freespace)
+            if not intervals:
+                new_segments.append(s)
+                continue
+            changed = True
+            n_bad = int(rays.violated.sum())
+            if n_bad > g.max_violated_share * max(rays.bins.size, 1):
+                continue  # the camera sees through most of it: drop the segment
+            pieces = [s]
+            for ta, tb in intervals:
+                next_pieces = []
+                for p in pieces:
+                    if tb < p.start.t or ta > p.end.t:
+                        next_pieces.append(p)
+                        continue
+                    if ta - p.start.t >= g.min_wall_length:
+                        next_pieces.append(
+                            WallSegment(
+                                p.start, Endpoint(ta, EndpointType.OCCLUDING, g.endpoint_var)
+                            )
+                        )
+                    if p.end.t - tb >= g.min_wall_length:
+                        next_pieces.append(
+                            WallSegment(Endpoint(tb, EndpointType.OCCLUDING, g.endpoint_var), p.end)
+                        )
+                pieces = next_pieces
+            new_segments.extend(pieces)
+        w.segments = new_segments
+    stacked = set(stacked_walls(child, profile.origin, cfg))
+    for w in child.walls:
+        if w.segments and (is_short_and_bounded(w, cfg, child.walls) or w.id in stacked):
+            w.segments = []
+            changed = True
+    if not changed:
+        return None
+    child.walls = [w for w in child.walls if w.segments]
+    kept = {w.id: w for w in child.walls}
+    for w in child.walls:
+        for s in w.segments:
+            for e in (s.start, s.end):
+                if e.type is EndpointType.DIHEDRAL and e.partner is not None:
+                    partner = kept.get(e.partner)
+                    x = None if partner is None else _partner_has_end_at(partner, w, e)
+                    if not x:
+                        e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
+    child.id = ids.hypothesis()
+    child.parent = h.id
+    child.born = frame_index
+    return child
+
+
+def _partner_has_end_at(partner: Wall, w: Wall, e: Endpoint) -> bool:
+    """Does ``partner`` still have a dihedral end joined to wall ``w`` near endpoint ``e``?"""
+    p = point_on_line(w.alpha, w.d, e.t)
+    for s in partner.segments:
+        for pe in (s.start, s.end):
+            if pe.type is EndpointType.DIHEDRAL and pe.partner == w.id:
+                q = point_on_line(partner.alpha, partner.d, pe.t)
+                if float(np.hypot(*(p - q))) < 0.2:
+                    return True
+    return False
