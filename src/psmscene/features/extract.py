@@ -634,6 +634,41 @@ def _paint(
             kind[pidx[i]] = unlabelled
 
 
+@nb.njit(cache=True)
+def _pool_mask(h: int, w: int, pidx: np.ndarray, seg_of: np.ndarray) -> np.ndarray:
+    """(h, w) mask of the pool pixels that no vertical-plane feature took."""
+    mask = np.zeros(h * w, dtype=np.bool_)
+    for i in range(pidx.shape[0]):
+        if seg_of[i] < 0:
+            mask[pidx[i]] = True
+    return mask.reshape(h, w)
+
+
+@nb.njit(cache=True)
+def _pool_labels(
+    labels: np.ndarray,
+    pidx: np.ndarray,
+    seg_of: np.ndarray,
+    new_id: np.ndarray,
+    kind: np.ndarray,
+    feature: np.ndarray,
+) -> np.ndarray:
+    """Point set of each pool point (-1: vertical or noise); paints POINT_SET / NOISE."""
+    out = np.full(pidx.shape[0], -1, dtype=np.int64)
+    for i in range(pidx.shape[0]):
+        if seg_of[i] >= 0:
+            continue
+        p = pidx[i]
+        c = new_id[labels[p]]
+        out[i] = c
+        if c >= 0:
+            kind[p] = 4  # PixelKind.POINT_SET
+            feature[p] = c
+        else:
+            kind[p] = 5  # PixelKind.NOISE
+    return out
+
+
 def _map_cells_sparse(
     world: np.ndarray, z: np.ndarray, min_z: float, cell: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -857,28 +892,21 @@ def extract_features(
         timer.lap("map")
 
     # 4: point sets
-    left = np.flatnonzero(seg_of < 0)
     psets: list[PointSetFeature] = []
     noise = 0
-    if left.size:
-        pool = pidx[left]
-        pool_world = np.take(world, left, axis=0)
-        mask = np.zeros(h * w, dtype=bool)
-        mask[pool] = True
-        labels, sizes = cluster_grid(
-            pts, mask.reshape(h, w), fc.cluster_distance, fc.cluster_connectivity
-        )
+    mask = _pool_mask(h, w, pidx, seg_of)
+    if mask.any():
+        labels, sizes = cluster_grid(pts32, mask, fc.cluster_distance, fc.cluster_connectivity)
         timer.lap("cluster")
         big = full_resolution_count(sizes, stride) > fc.min_point_set_points
         noise = int(np.count_nonzero(~big))
         n_sets = int(big.sum())
         new_id = np.full(sizes.size, -1, dtype=np.int64)
         new_id[big] = np.arange(n_sets)
-        lab = new_id[labels.ravel()[pool]]
-        _paint(kind, feature, pool, lab, int(PixelKind.POINT_SET), int(PixelKind.NOISE))
+        lab = _pool_labels(labels.reshape(-1), pidx, seg_of, new_id, kind, feature)
         order, starts = _group(lab, n_sets)
         for k in range(n_sets):
-            p = np.take(pool_world, order[starts[k] : starts[k + 1]], axis=0)
+            p = np.take(world, order[starts[k] : starts[k + 1]], axis=0)
             mean = p.mean(axis=0, dtype=np.float64)
             psets.append(PointSetFeature(x=float(mean[0]), y=float(mean[1]), points=p))
         timer.lap("point_sets")
