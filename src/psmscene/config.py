@@ -26,6 +26,9 @@ class GridConfig:
     """Working resolution of the per-pixel stages."""
 
     stride: int = param(2, "px", "keep every stride-th pixel in rows and columns")
+    max_depth: float = param(
+        6.0, "m", "depth readings beyond this are treated as no reading (0: keep all)"
+    )
 
 
 @dataclass

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -116,6 +116,10 @@ class Interpreter:
         stride = cfg.grid.stride
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
+        if cfg.grid.max_depth > 0:
+            far = frame.depth > cfg.grid.max_depth
+            if far.any():
+                frame = replace(frame, depth=np.where(far, np.float32(0), frame.depth))
         points = backproject(frame.depth, frame.camera, stride)
         valid = points[..., 2] > 0
         t1 = time.perf_counter()
