@@ -49,9 +49,12 @@ class ClutterMap:
         idx = np.floor(points / self.voxel).astype(np.int64) + _OFFSET
         return (idx[:, 0] << 42) | (idx[:, 1] << 21) | idx[:, 2]
 
-    def add(self, points: np.ndarray) -> None:
-        """Add (N, 3) world points."""
+    def add(self, points: np.ndarray, max_points: int = 0) -> None:
+        """Add (N, 3) world points; with ``max_points`` an even subsample of at most that many
+        (a frame's points are far denser than the voxel grid)."""
         if len(points):
+            if max_points and len(points) > max_points:
+                points = points[:: -(-len(points) // max_points)]
             self._pending.append(np.asarray(points, dtype=np.float64))
             self._pending_size += len(points)
             if self._pending_size > 200_000:

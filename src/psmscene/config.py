@@ -404,6 +404,7 @@ class HypothesisConfig:
     need_feature_length: float = param(
         1.0, "m", "an unexplained feature this long triggers generation at once"
     )
+    need_cooldown: int = param(3, "frames", "generation triggered so is at most every N frames")
 
 
 @dataclass
@@ -432,6 +433,9 @@ class OutputConfig:
     clutter_voxel: float = param(0.02, "m", "voxel size of the accumulated clutter cloud")
     clutter_cluster_distance: float = param(0.1, "m", "clutter regions: clustering distance")
     clutter_min_points: int = param(50, "", "smaller clutter regions are dropped")
+    clutter_points_per_frame: int = param(
+        6000, "points", "a frame's unexplained points are subsampled to this many (0: all)"
+    )
     clutter_margin: float = param(
         0.10, "m", "a pixel this far in front of the model may be clutter"
     )

@@ -86,7 +86,9 @@ def annotate_vertical_extent(
     up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
     den = camera.fy * up[1] + camera.cy * up[2]
     for f in vertical:
-        f.top = float(np.percentile(f.points[:, 2], 98)) if len(f.points) else math.nan
+        z = f.points[:, 2]
+        k = int(0.98 * (len(z) - 1))
+        f.top = float(np.partition(z, k)[k]) if len(z) else math.nan  # 98th percentile
         tops = []
         for c in (f.start, f.end):
             base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
@@ -200,7 +202,7 @@ class Interpreter:
             c.points for c, ok in zip(features.point_sets, expl.c_explained, strict=True) if not ok
         ]
         if chunks:
-            self.clutter.add(np.concatenate(chunks))
+            self.clutter.add(np.concatenate(chunks), self.cfg.output.clutter_points_per_frame)
 
     def finish(self) -> Interpretation:
         """The final MAP model and the clutter regions it leaves unexplained."""

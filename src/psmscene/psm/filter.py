@@ -60,6 +60,7 @@ class HypothesisFilter:
         self.hypotheses: list[PSMHypothesis] = []
         self.last_generation = -(10**9)
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
+        self._wanted = False  # the last frame asked for generation (a long feature unexplained)
 
     # ------------------------------------------------------------------ helpers
     def _visible(self, h: PSMHypothesis, camera_xy: np.ndarray, heading: float, fov: float):
@@ -121,9 +122,9 @@ class HypothesisFilter:
         generated = repaired = 0
 
         # II-E: refinement of every hypothesis with the frame's vertical-plane features
+        # (association gates which walls a feature can update: walls out of view get none)
         for h in self.hypotheses:
-            vis = self._visible(h, cam, heading, fov)
-            refine_hypothesis(h, vertical, vis.wall_ids, profile, cfg)
+            refine_hypothesis(h, vertical, h.wall_ids(), profile, cfg)
 
         # physical validity: repair hypotheses that hide what the camera observed
         survivors: list[PSMHypothesis] = []
@@ -140,7 +141,8 @@ class HypothesisFilter:
         candidates = wall_candidates(vertical, cfg)
         need = not self.hypotheses or all(not h.walls for h in self.hypotheses)
         due = frame_index - self.last_generation >= g.children_every
-        if candidates and (need or due or self._map_misses_long_feature(vertical)):
+        wanted = self._wanted and frame_index - self.last_generation >= g.need_cooldown
+        if candidates and (need or due or wanted):
             simple = simple_hypotheses(candidates, profile, self.ids, frame_index, cfg)
             if need:
                 self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
@@ -166,10 +168,12 @@ class HypothesisFilter:
         prepared = prepare_features(vertical, point_sets, cfg.likelihood, capped)
         has_evidence = bool(vertical or point_sets)
         terms: list[LikelihoodTerms] = []
+        by_id: dict[int, tuple[LikelihoodTerms, list[int]]] = {}
         if self.hypotheses and has_evidence:
             for h in self.hypotheses:
                 vis = self._visible(h, cam, heading, fov)
                 terms.append(likelihood(h, prepared, vis.count, cfg.likelihood))
+                by_id[h.id] = (terms[-1], vis.wall_ids)
             prior = np.array([h.log_posterior for h in self.hypotheses])
             update = bayes_update(prior, np.array([t.value for t in terms]))
             for h, lp in zip(self.hypotheses, update.log_posterior, strict=True):
@@ -181,21 +185,27 @@ class HypothesisFilter:
             self.map = self.hypotheses[0]
         else:
             self.map = _empty_hypothesis(self.ids, frame_index)
-        vis = self._visible(self.map, cam, heading, fov)
-        map_terms = (
-            likelihood(self.map, prepared, vis.count, cfg.likelihood) if has_evidence else None
+        known = by_id.get(self.map.id)
+        if known is not None:
+            map_terms, visible_ids = known
+        else:
+            vis = self._visible(self.map, cam, heading, fov)
+            visible_ids = vis.wall_ids
+            map_terms = (
+                likelihood(self.map, prepared, vis.count, cfg.likelihood) if has_evidence else None
+            )
+        # generation is wanted at once (II-F, "whenever needed") when the MAP leaves a long
+        # vertical-plane feature that could be a wall unexplained
+        self._wanted = bool(
+            map_terms is not None
+            and any(
+                f.length >= g.need_feature_length and not cap and not ok
+                for f, cap, ok in zip(
+                    vertical, capped, map_terms.explanation.v_explained, strict=True
+                )
+            )
         )
         posterior = math.exp(self.map.log_posterior) if self.hypotheses else 0.0
         return FilterStep(
-            self.map, map_terms, posterior, len(self.hypotheses), generated, repaired, vis.wall_ids
+            self.map, map_terms, posterior, len(self.hypotheses), generated, repaired, visible_ids
         )
-
-    def _map_misses_long_feature(self, vertical: list[VerticalPlaneFeature]) -> bool:
-        """Generation is needed now: the MAP leaves a long vertical-plane feature unexplained."""
-        g = self.cfg.hypotheses
-        long_ones = [f for f in vertical if f.length >= g.need_feature_length]
-        if not long_ones or not self.hypotheses:
-            return False
-        prepared = prepare_features(long_ones, [], self.cfg.likelihood)
-        t = likelihood(self.hypotheses[0], prepared, 1, self.cfg.likelihood)
-        return bool((~t.explanation.v_explained).any())
