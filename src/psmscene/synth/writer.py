@@ -42,6 +42,11 @@ from psmscene.synth.scenes import Scene, get_scene
 
 #: Bump when the rendered data of any scene changes: it names the cache folders.
 RENDER_VERSION = 2
+# zlib level 1 without PNG row filters: for noisy 16-bit depth this is both smaller (about
+# 145 KB a frame, against 182 KB with filters) and faster to decode (5 ms against 7 ms)
+DEPTH_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+if hasattr(cv2, "IMWRITE_PNG_FILTER"):
+    DEPTH_PNG_PARAMS += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
 JPEG_QUALITY = 95
 SCORE_EVERY = 10  # CONTRACT.md 3: frames i % 10 == 0 are scored
 
@@ -185,7 +190,7 @@ def _render_into(
         _write_image(root / "rgb" / f"{stem}.jpg", cv2.cvtColor(f.rgb, cv2.COLOR_RGB2BGR),
                      [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])  # fmt: skip
         raw = np.rint(f.depth * np.float32(cam.depth_scale)).astype(np.uint16)
-        _write_image(root / "depth" / f"{stem}.png", raw, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        _write_image(root / "depth" / f"{stem}.png", raw, DEPTH_PNG_PARAMS)
         write_label_png(root / "gt" / "plane" / f"{stem}.png", f.plane_labels)
         write_label_png(root / "gt" / "scene" / f"{stem}.png", f.scene_labels)
         stamps.append(stamp)
