@@ -125,33 +125,45 @@ def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[W
     return cands[: g.max_candidates]
 
 
+def end_types(
+    alpha: float,
+    d: float,
+    t_ends: np.ndarray,
+    outwards: np.ndarray,
+    profile: FreeSpaceProfile,
+    cfg: Config,
+) -> list[EndpointType]:
+    """Types of wall ends seen in this frame (vectorised over ends and probes): an end is
+    *occluding* if the camera sees past it -- points observed behind the wall's line just
+    beyond the end, at most of the probes in view that have observations -- else
+    *indefinite* (out of view, hidden by something nearer, or nothing observed there)."""
+    g = cfg.hypotheses
+    fs = cfg.freespace
+    t_ends = np.asarray(t_ends, dtype=np.float64).reshape(-1)
+    if t_ends.size == 0:
+        return []
+    steps = g.end_probe_step * np.arange(1, g.end_probes + 1)
+    t = t_ends[:, None] + np.asarray(outwards, dtype=np.float64).reshape(-1, 1) * steps[None, :]
+    pts = point_on_line(alpha, d, t)  # (E, K, 2)
+    rel = pts - profile.origin
+    r = np.hypot(rel[..., 0], rel[..., 1])
+    bins = profile.bin_of(np.arctan2(rel[..., 1], rel[..., 0]))
+    total = np.where(bins >= 0, profile.total[np.maximum(bins, 0)], 0)
+    informative = total > 0
+    inc = np.abs(rel @ line_normal(alpha)) / np.maximum(r, 1e-9)
+    margin = (fs.margin + fs.margin_per_m2 * r * r) / np.maximum(inc, fs.min_incidence_cos)
+    behind = np.where(informative, profile.count_beyond(np.maximum(bins, 0), r + margin), 0)
+    seen = informative & (behind >= fs.min_points) & (behind >= fs.min_share * total)
+    n_seen = seen.sum(axis=1)
+    occluding = (n_seen > 0) & (2 * n_seen > informative.sum(axis=1))
+    return [EndpointType.OCCLUDING if o else EndpointType.INDEFINITE for o in occluding]
+
+
 def end_type(
     alpha: float, d: float, t_end: float, outward: float, profile: FreeSpaceProfile, cfg: Config
 ) -> EndpointType:
-    """Type of a wall end seen in this frame: *occluding* if the camera sees past it (points
-    observed behind the wall's line just beyond the end, at most of the probes in view that
-    have observations), else *indefinite* (out of view, hidden by something nearer, or
-    nothing observed there)."""
-    g = cfg.hypotheses
-    fs = cfg.freespace
-    seen_past = informative = 0
-    for k in range(g.end_probes):
-        p = point_on_line(alpha, d, t_end + outward * g.end_probe_step * (k + 1))
-        rel = p - profile.origin
-        b = profile.bin_of(np.array([math.atan2(rel[1], rel[0])]))
-        if b[0] < 0 or profile.total[b[0]] == 0:
-            continue  # out of view, or nothing observed along this ray
-        informative += 1
-        r = float(np.hypot(rel[0], rel[1]))
-        ray = rel / max(r, 1e-9)
-        inc = max(abs(float(ray @ line_normal(alpha))), fs.min_incidence_cos)
-        margin = (fs.margin + fs.margin_per_m2 * r * r) / inc
-        behind = int(profile.count_beyond(b, np.array([r + margin]))[0])
-        if behind >= fs.min_points and behind >= fs.min_share * int(profile.total[b[0]]):
-            seen_past += 1
-    if seen_past and seen_past * 2 > informative:
-        return EndpointType.OCCLUDING
-    return EndpointType.INDEFINITE
+    """The type of one wall end (see :func:`end_types`)."""
+    return end_types(alpha, d, np.array([t_end]), np.array([outward]), profile, cfg)[0]
 
 
 def wall_from_candidate(

@@ -24,7 +24,7 @@ from psmscene.config import Config
 from psmscene.frames import VerticalPlaneFeature
 from psmscene.geometry import along_line, angle_difference, signed_distance
 from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment
-from psmscene.psm.generate import end_type
+from psmscene.psm.generate import end_type, end_types
 from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment
 
 
@@ -93,20 +93,19 @@ def refine_endpoints(
     # occluding endpoints: measured by the nearest feature end on the same side (a start by
     # a start) within the gate -- only ends the camera sees past, not ends cut by the image
     # border or by clutter in front (those would drag the endpoint along with the view)
-    starts = np.array(
-        [
-            t0
-            for t0, _ in intervals
-            if end_type(wall.alpha, wall.d, t0, -1.0, profile, cfg) is EndpointType.OCCLUDING
-        ]
+    t0s = np.array([iv[0] for iv in intervals])
+    t1s = np.array([iv[1] for iv in intervals])
+    types = end_types(
+        wall.alpha,
+        wall.d,
+        np.concatenate([t0s, t1s]),
+        np.concatenate([-np.ones(len(t0s)), np.ones(len(t1s))]),
+        profile,
+        cfg,
     )
-    ends = np.array(
-        [
-            t1
-            for _, t1 in intervals
-            if end_type(wall.alpha, wall.d, t1, +1.0, profile, cfg) is EndpointType.OCCLUDING
-        ]
-    )
+    occ = np.array([t is EndpointType.OCCLUDING for t in types], dtype=bool)
+    starts = t0s[occ[: len(t0s)]]
+    ends = t1s[occ[len(t0s) :]]
     for s in wall.segments:
         for e, candidates in ((s.start, starts), (s.end, ends)):
             if e.type is not EndpointType.OCCLUDING or candidates.size == 0:
