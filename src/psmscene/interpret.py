@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -101,8 +102,16 @@ def annotate_vertical_extent(
 class Interpreter:
     """On-line interpretation of an RGB-D stream (paper II and III)."""
 
-    def __init__(self, config: Config | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        config: Config | None = None,
+        seed: int = 0,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        """``clock`` times the stages (FrameResult.timings): wall-clock by default;
+        ``time.thread_time`` gives CPU time, robust to other load on a shared machine."""
         self.cfg = config or Config()
+        self.clock = clock
         stride = self.cfg.grid.stride
         self.ground = GroundEstimator(self.cfg.ground, stride)
         self.pose = PoseTracker(self.cfg.pose)
@@ -117,25 +126,25 @@ class Interpreter:
         cfg = self.cfg
         stride = cfg.grid.stride
         timings: dict[str, float] = {}
-        t0 = time.perf_counter()
+        t0 = self.clock()
         if cfg.grid.max_depth > 0:
             far = frame.depth > cfg.grid.max_depth
             if far.any():
                 frame = replace(frame, depth=np.where(far, np.float32(0), frame.depth))
         points = backproject(frame.depth, frame.camera, stride)
         valid = points[..., 2] > 0
-        t1 = time.perf_counter()
+        t1 = self.clock()
         timings["backproject"] = t1 - t0
         ground = self.ground.estimate(frame, points)
-        t2 = time.perf_counter()
+        t2 = self.clock()
         timings["ground"] = t2 - t1
         pose = self.pose.track(frame, ground, points)
-        t3 = time.perf_counter()
+        t3 = self.clock()
         timings["pose"] = t3 - t2
         cam_to_world = world_from_camera(ground, pose.pose)
         features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
         annotate_vertical_extent(features.vertical, cam_to_world, frame.camera)
-        t4 = time.perf_counter()
+        t4 = self.clock()
         timings["features"] = t4 - t3
         k = cfg.freespace.point_stride
         sub = points[::k, ::k][valid[::k, ::k]]
@@ -147,7 +156,7 @@ class Interpreter:
             frame.index, features.vertical, features.point_sets, profile, heading, fov
         )
         self._accumulate_clutter(features, step)
-        t5 = time.perf_counter()
+        t5 = self.clock()
         timings["hypotheses"] = t5 - t4
         result = FrameResult(
             frame.index,
@@ -163,7 +172,7 @@ class Interpreter:
         )
         if labels:
             result.plane_labels, result.scene_labels = self.paint(frame, result)
-            timings["labels"] = time.perf_counter() - t5
+            timings["labels"] = self.clock() - t5
         self.frames += 1
         self.last = result
         return result

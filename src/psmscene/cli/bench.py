@@ -38,6 +38,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--label-every", type=int, default=10, help="paint labels every N frames")
     p.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
     p.add_argument("--config", type=Path, default=None, help="TOML configuration")
+    p.add_argument(
+        "--clock",
+        choices=("cpu", "wall"),
+        default="cpu",
+        help="time stages by this thread's CPU time (default: robust to other load on a "
+        "shared machine) or by the wall clock",
+    )
     return p
 
 
@@ -50,8 +57,10 @@ def _percentiles(values: list[float]) -> dict[str, float]:
     return {"median_ms": float(np.median(arr)), "p95_ms": float(np.percentile(arr, 95))}
 
 
-def bench_sequence(path: Path, cfg: Any, frames: int | None, label_every: int) -> dict[str, Any]:
-    """Time the pipeline on one sequence; returns the per-stage statistics."""
+def bench_sequence(
+    path: Path, cfg: Any, frames: int | None, label_every: int, clock: Any = time.thread_time
+) -> dict[str, Any]:
+    """Time the pipeline on one sequence; returns the per-stage statistics (``clock``)."""
     import numpy as np
 
     from psmscene.interpret import Interpreter
@@ -59,17 +68,17 @@ def bench_sequence(path: Path, cfg: Any, frames: int | None, label_every: int) -
 
     seq = open_sequence(path)
     n = len(seq) if frames is None else min(frames, len(seq))
-    interp = Interpreter(cfg)
+    interp = Interpreter(cfg, clock=clock)
     per_stage: dict[str, list[float]] = {s: [] for s in STAGES}
     totals: list[float] = []
     hyps: list[int] = []
     start = time.perf_counter()
     for i in range(n):
-        t0 = time.perf_counter()
+        t0 = clock()
         frame = seq.read(i)
-        t1 = time.perf_counter()
+        t1 = clock()
         result = interp.step(frame, labels=i % label_every == 0)
-        t2 = time.perf_counter()
+        t2 = clock()
         per_stage["decode"].append(t1 - t0)
         for k, v in result.timings.items():
             per_stage[k].append(v)
@@ -84,7 +93,7 @@ def bench_sequence(path: Path, cfg: Any, frames: int | None, label_every: int) -
         "frames": n,
         "stages": stats,
         "total": total,
-        "fps": n / elapsed if elapsed > 0 else float("nan"),
+        "fps_wall": n / elapsed if elapsed > 0 else float("nan"),
         "fps_median": 1000.0 / total["median_ms"] if total["median_ms"] > 0 else float("nan"),
         "hypotheses_median": float(np.median(hyps)) if hyps else 0.0,
         "hypotheses_max": int(max(hyps)) if hyps else 0,
@@ -126,13 +135,16 @@ def run(args: argparse.Namespace) -> int:
         seqs = [cached_scene(name) for name in SCENES]
     results = []
     for path in seqs:
-        r = bench_sequence(path, cfg, args.frames, args.label_every)
+        clock = time.thread_time if args.clock == "cpu" else time.perf_counter
+        r = bench_sequence(path, cfg, args.frames, args.label_every, clock)
+        r["clock"] = args.clock
         results.append(r)
         st = r["stages"]
         line = "  ".join(f"{k} {st[k]['median_ms']:.1f}" for k in STAGES)
         print(
-            f"{Path(r['sequence']).name}: {r['frames']} frames, {r['fps']:.1f} fps "
-            f"(median frame {r['total']['median_ms']:.1f} ms, p95 {r['total']['p95_ms']:.1f}), "
+            f"{Path(r['sequence']).name}: {r['frames']} frames, median frame "
+            f"{r['total']['median_ms']:.1f} ms {args.clock} ({r['fps_median']:.1f} fps), p95 "
+            f"{r['total']['p95_ms']:.1f}; wall-clock {r['fps_wall']:.1f} fps, "
             f"hypotheses {r['hypotheses_median']:.0f} (max {r['hypotheses_max']})"
         )
         print(f"  median ms: {line}  (labels amortised {st['labels']['per_frame_ms']:.1f})")
