@@ -1,32 +1,36 @@
 """The per-frame multi-plane RANSAC baseline: what a user would do without psmscene.
 
     /work/venv/bin/python benchmarks/baseline_ransac.py SEQ OUT [--set key=value ...]
+        [--label-every N] [--all-cores]
 
 Each frame is interpreted on its own (no tracking, no model, no temporal filtering):
 
 1. back-project the depth on a working grid (every ``stride``-th pixel);
-2. repeatedly run Open3D ``PointCloud.segment_plane`` (RANSAC, ransac_n 3) on the remaining
-   points, re-collect the plane's inliers with a threshold that grows with depth
-   (``t0 + t2 z^2``, the Kinect noise model), refit by least squares, remove them, until the
-   plane's support or the remaining points are small;
+2. repeatedly run Open3D ``PointCloud.segment_plane`` (RANSAC, ransac_n 3, ``iterations``)
+   on a random sample of ``ransac_sample`` of the remaining points, re-collect the plane's
+   inliers among all remaining points with a threshold that grows with depth
+   (``inlier_t0 + inlier_t2 z^2``, the Kinect noise model), refit by least squares, remove
+   them, until the plane's support or the remaining points are small;
 3. merge coplanar planes (normals within ``merge_angle_deg``, offsets within
-   ``merge_offset``);
+   ``merge_offset``); give each inlier to the nearest plane where bands overlap (creases);
 4. split each plane's inlier mask into 8-connected components on the image grid (after a
    3x3 closing) and keep only components of at least ``min_component_share`` of the grid, so
    that a small coplanar piece (a table top, a cabinet face) is not taken for the plane;
 5. classify: ground = the lowest (largest camera height) up-facing plane (normal within
    ``up_angle_deg`` of the camera's -y) with support >= ``min_ground_share``; the up
    direction is then the ground's normal. Walls = planes whose normal is within
-   ``vertical_angle_deg`` of horizontal, with support >= ``min_wall_share`` of the image and
-   horizontal extent >= ``min_wall_width``; ids 0, 1, ... per frame by support. Everything
-   else with a depth reading is clutter;
+   ``vertical_angle_deg`` of horizontal, with support >= ``min_wall_share`` of the grid,
+   horizontal extent >= ``min_wall_width`` and (unless ``max_behind_share`` is None) at
+   most that share of the points whose rays cross the plane's observed patch lying behind
+   it (a wall has nothing behind it; a cabinet face or a chair back has the wall); ids
+   0, 1, ... per frame by support. Everything else with a depth reading is clutter;
 6. label the full image: each valid pixel takes the structural plane (ground or wall) it is
    nearest to, within the depth-dependent threshold, provided that plane's kept components
    cover one of the pixel's surrounding grid points; otherwise clutter (2); no depth = 0.
    ``labels/plane``: a clutter pixel takes the ground or wall whose plane its ray meets
    first beyond the observed point (minus ``behind_margin``); walls are bounded by their
    observed horizontal extent plus ``wall_extent_margin`` (None = infinite planes); if no
-   plane is met, 0.
+   plane is met, the ground if the ray points down, else 0.
 
 Labels are written for frames i % label_every == 0 and scored with psmscene.evaluate
 (CONTRACT.md sections 2-3). Requires the ``open3d`` optional extra.
@@ -77,7 +81,7 @@ from psmscene.io.sequence import open_sequence  # noqa: E402
 class BaselineParams:
     """Tunables of the baseline (units in the comments)."""
 
-    stride: int = 2  # working-grid stride, pixels
+    stride: int = 4  # working-grid stride, pixels
     ransac_threshold: float = 0.03  # segment_plane distance threshold, m
     ransac_n: int = 3  # points per RANSAC sample
     iterations: int = 300  # RANSAC iterations per plane
@@ -90,7 +94,7 @@ class BaselineParams:
     merge_angle_deg: float = 5.0  # coplanar merge: angle between normals, degrees
     merge_offset: float = 0.05  # coplanar merge: difference of plane offsets, m
     components: bool = True  # keep only large connected components of each plane
-    min_component_share: float = 0.005  # share of the grid a kept component must cover
+    min_component_share: float = 0.002  # share of the grid a kept component must cover
     up_angle_deg: float = 20.0  # ground: normal within this of the camera's up (-y), degrees
     min_ground_share: float = 0.02  # ground support, share of the grid
     vertical_angle_deg: float = 15.0  # walls: normal within this of horizontal, degrees
@@ -423,6 +427,19 @@ def label_frame(
     return plane, scene
 
 
+def pin_one_core() -> int | None:
+    """Pin the process to one CPU (before Open3D starts its worker thread); the CPU or None.
+
+    Open3D's segment_plane runs a second thread even with OMP_NUM_THREADS=1; pinning makes
+    the per-frame figures one-core figures, as the project quotes them.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cpu = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    return cpu
+
+
 @dataclass(slots=True)
 class RunResult:
     """Scores and per-frame timings of one sequence."""
@@ -482,8 +499,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override a BaselineParams field (repeatable)",
     )
+    ap.add_argument("--all-cores", action="store_true", help="do not pin to one CPU")
     args = ap.parse_args(argv)
     p = BaselineParams().with_overrides(args.set)
+    if not args.all_cores:
+        pin_one_core()
     res = run_sequence(args.seq, args.out, p, args.label_every)
     m = res.metrics
     print(json.dumps(asdict(p)))

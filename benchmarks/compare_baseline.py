@@ -1,15 +1,16 @@
 """The multi-plane RANSAC baseline on the synthetic scenes, optionally beside psmscene's scores.
 
     /work/venv/bin/python benchmarks/compare_baseline.py [--scenes corner lab ...]
-        [--ours DIR] [--json PATH] [--out DIR] [--set key=value ...]
+        [--ours DIR] [--json PATH] [--out DIR] [--set key=value ...] [--all-cores]
 
 Runs benchmarks/baseline_ransac.py on each scene (psmscene.synth.cache.cached_scene: reused
 if already rendered) and prints, per scene and overall (the mean over all scored frames of
 all scenes, psmscene.evaluate.combine), Plane and Scene Accuracy and the median wall-clock
-and CPU milliseconds per labelled frame (labelling only, no image I/O; the machine is
-shared, so times are noisy). With ``--ours DIR``, DIR/SCENE/metrics.json (written by
-``psmscene run``) is read and printed alongside; its overall figure is the mean over the
-per-frame records of all scenes, as combine computes it. ``--json PATH`` writes the table.
+and CPU milliseconds per labelled frame (labelling only, no image I/O), pinned to one CPU
+unless ``--all-cores`` (the machine is shared: times are noisy, medians are quoted).
+With ``--ours DIR``, DIR/SCENE/metrics.json (written by ``psmscene run``) is read and
+printed alongside; its overall figure is the mean over the per-frame records of all
+scenes, as combine computes it. ``--json PATH`` writes the table.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from baseline_ransac import BaselineParams, RunResult, run_sequence  # noqa: E402
+from baseline_ransac import BaselineParams, RunResult, pin_one_core, run_sequence  # noqa: E402
 
 from psmscene.evaluate import combine  # noqa: E402
 from psmscene.io.atomic import write_json_atomic  # noqa: E402
@@ -85,8 +86,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override a BaselineParams field (repeatable)",
     )
+    ap.add_argument("--all-cores", action="store_true", help="do not pin to one CPU")
     args = ap.parse_args(argv)
     params = BaselineParams().with_overrides(args.set)
+    if not args.all_cores:
+        pin_one_core()
     tmp = None
     if args.out is None:
         tmp = tempfile.TemporaryDirectory(prefix="psm-baseline-")
