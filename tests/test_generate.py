@@ -204,3 +204,28 @@ def test_pillar_side_abutting_a_wall_is_not_a_wall() -> None:
     )
     assert is_short_and_bounded(side, CFG, [wall, side])
     assert not is_short_and_bounded(side, CFG, [side])  # free end: may go on
+
+
+def test_pillar_side_with_open_floor_beyond_is_not_a_wall() -> None:
+    from psmscene.psm.floormap import FloorMap
+    from psmscene.psm.generate import is_short_and_bounded
+    from psmscene.psm.model import Wall
+
+    wall = Wall.through(0, np.array([4.2, -7.0]), np.array([4.2, 1.0]))
+    # the pillar's side y = -1.25 from x = 3.6 (end hidden: indefinite) to the wall
+    side = Wall.through(
+        1,
+        np.array([3.6, -1.25]),
+        np.array([4.2, -1.25]),
+        EndpointType.INDEFINITE,
+        EndpointType.INDEFINITE,
+    )
+    profile, _ = _frame(
+        [Surface(np.array([4.2, -7.0]), np.array([4.2, 1.0]), 2.5)], (0.0, 3.0), 0.0
+    )
+    assert not is_short_and_bounded(side, CFG, [wall, side], profile)  # nothing known yet
+    floor = FloorMap(0.05)
+    rng = np.random.default_rng(0)
+    floor.add(np.column_stack([rng.uniform(2.0, 3.5, 30000), rng.uniform(-2.0, -0.5, 30000)]))
+    profile.floor = floor  # floor was seen where the side would have to go on
+    assert is_short_and_bounded(side, CFG, [wall, side], profile)

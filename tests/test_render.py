@@ -93,3 +93,24 @@ def test_scene_labels_paint_unexplained_pixels_in_front_of_the_model() -> None:
         proj, depth, feats, np.array([True]), np.array([False]), OutputConfig()
     )
     assert plane[0, 0] == 0 and scene[0, 0] == 0
+
+
+def test_observations_above_the_floor_are_clutter() -> None:
+    t = _camera()
+    proj = project_model(_wall_ahead(5.0), t, CAM)
+    depth = proj.depth.copy()
+    depth[~np.isfinite(depth)] = 0
+    # the bottom 5 cm of a box standing on the floor: observed slightly in front of the floor
+    rows, cols = slice(400, 420), slice(300, 340)
+    height_rate = proj.height_rate[rows, cols]
+    # the ray meets a point 5 cm above the floor at depth (0.05 - origin height) / rate
+    depth[rows, cols] = (0.05 - proj.origin_height) / height_rate
+    feats = FrameFeatures(
+        [], [], np.full((240, 320), PixelKind.GROUND, np.uint8), np.zeros((240, 320), np.int32), 2
+    )
+    plane, scene = label_images(
+        proj, depth, feats, np.zeros(0, bool), np.zeros(0, bool), OutputConfig()
+    )
+    assert (plane[rows, cols] == GROUND).all()
+    assert (scene[rows, cols] == CLUTTER).all()
+    assert (scene[430:, :] == GROUND).mean() > 0.99  # the floor itself stays floor

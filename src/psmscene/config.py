@@ -423,6 +423,12 @@ class FreeSpaceConfig:
     min_share: float = param(0.05, "", "share of the ray's points behind the wall for a violation")
     min_rays: int = param(3, "rays", "consecutive violated rays that make a violated interval")
     point_stride: int = param(2, "", "subsample of the working grid used for the profile")
+    floor_cell: float = param(0.05, "m", "cell of the map of floor seen so far")
+    floor_min_count: int = param(2, "points", "floor points that make a cell seen")
+    floor_stride: int = param(4, "", "subsample of the working grid's ground pixels added")
+    floor_offset: float = param(0.15, "m", "floor seen this far on both sides of a line: open")
+    floor_min_share: float = param(0.5, "", "over at least this share of the stretch")
+    floor_end_gap: float = param(0.1, "m", "a wall end's first stretch is not tested (noise)")
 
 
 @dataclass
@@ -440,6 +446,12 @@ class OutputConfig:
         0.10, "m", "a pixel this far in front of the model may be clutter"
     )
     clutter_margin_per_m2: float = param(0.01, "m/m^2", "extra clutter margin per squared metre")
+    clutter_height: float = param(
+        0.01, "m", "where the model sees floor, observations this high above it are clutter"
+    )
+    clutter_height_per_m2: float = param(
+        0.001, "m/m^2", "extra height per squared metre of depth (sensor noise)"
+    )
 
 
 @dataclass

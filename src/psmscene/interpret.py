@@ -30,6 +30,7 @@ from psmscene.geometry import transform_points
 from psmscene.ground import GroundEstimator
 from psmscene.pose import PoseTracker
 from psmscene.psm.filter import FilterStep, HypothesisFilter
+from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile, build_profile
 from psmscene.psm.model import PSMHypothesis
 from psmscene.render import label_images, project_model
@@ -117,6 +118,8 @@ class Interpreter:
         self.pose = PoseTracker(self.cfg.pose)
         self.filter = HypothesisFilter(self.cfg)
         self.clutter = ClutterMap(self.cfg.output.clutter_voxel)
+        fs = self.cfg.freespace
+        self.floor = FloorMap(fs.floor_cell, fs.floor_min_count)
         self.rng = np.random.default_rng(seed)
         self.frames = 0
         self.last: FrameResult | None = None
@@ -152,6 +155,10 @@ class Interpreter:
         heading = pose.pose.theta
         fov = frame.camera.horizontal_fov
         profile = build_profile(world_pts, cam_to_world[:2, 3], heading, fov, cfg.freespace)
+        fk = cfg.freespace.floor_stride
+        floor_pts = points[::fk, ::fk][ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
+        self.floor.add(transform_points(cam_to_world, floor_pts)[:, :2])
+        profile.floor = self.floor
         step = self.filter.step(
             frame.index, features.vertical, features.point_sets, profile, heading, fov
         )

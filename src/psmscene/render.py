@@ -29,6 +29,8 @@ class ModelProjection:
 
     labels: np.ndarray  # (H, W) uint16
     depth: np.ndarray  # (H, W) float32 camera-frame z of the hit, inf where nothing is hit
+    origin_height: float = 0.0  # the camera centre's height above the ground
+    height_rate: np.ndarray | None = None  # (H, W) world-z change per metre of camera depth
 
 
 def project_model(
@@ -96,7 +98,7 @@ def project_model(
             ok = beyond & (tw > 0) & (tw < best) & (z_obs > 0) & (z_obs <= tw + margin)
             best[ok] = tw[ok]
             labels[ok] = WALL_BASE + w.id
-    return ModelProjection(labels, best)
+    return ModelProjection(labels, best, float(o[2]), dz)
 
 
 def upsample(grid: np.ndarray, stride: int, shape: tuple[int, int]) -> np.ndarray:
@@ -141,6 +143,12 @@ def label_images(
     margin = cfg.clutter_margin + cfg.clutter_margin_per_m2 * depth * depth
     in_front = depth < projection.depth - margin
     clutter = candidates & valid & in_front
+    if projection.height_rate is not None:
+        # where the model sees floor, an observation clearly above it is clutter (the feet
+        # of furniture, the bottom of a box), whatever the feature stage made of it
+        height = projection.origin_height + depth * projection.height_rate
+        above = height > cfg.clutter_height + cfg.clutter_height_per_m2 * depth * depth
+        clutter |= valid & (plane == GROUND) & above
     scene = plane.copy()
     scene[clutter] = CLUTTER
     return plane, scene

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psmscene.config import FreeSpaceConfig
+from psmscene.psm.floormap import FloorMap
 
 
 @dataclass(slots=True)
@@ -35,6 +36,7 @@ class FreeSpaceProfile:
     total: np.ndarray  # (A,) int32: points per azimuth bin
     nearest: np.ndarray  # (A,) float64: smallest range observed in the bin (inf if none)
     farthest: np.ndarray  # (A,) float64: largest range observed in the bin (0 if none)
+    floor: FloorMap | None = None  # the floor seen so far (all frames), if kept
 
     @property
     def n_bins(self) -> int:

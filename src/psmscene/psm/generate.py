@@ -263,19 +263,40 @@ def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
     return False
 
 
-def is_short_and_bounded(w: Wall, cfg: Config, others: list[Wall] | None = None) -> bool:
-    """A wall whose both outer ends are known and whose extent is shorter than
-    ``min_bounded_wall_length``: a pillar or furniture face, not a wall. An end is known when
-    it is dihedral or occluding, or when it abuts another wall (it cannot go on through it)."""
+def is_short_and_bounded(
+    w: Wall,
+    cfg: Config,
+    others: list[Wall] | None = None,
+    profile: FreeSpaceProfile | None = None,
+) -> bool:
+    """A wall whose extent is shorter than ``min_bounded_wall_length`` and cannot grow to it:
+    a pillar or furniture face, not a wall. An end cannot move when it is dihedral or
+    occluding, when it abuts another wall (it cannot go on through it), or -- given this
+    frame's ``profile`` -- when the camera sees through the line where the wall would have to
+    continue to reach that length."""
     if not w.segments:
         return True
     first, last = w.segments[0].start, w.segments[-1].end
-    if last.t - first.t >= cfg.hypotheses.min_bounded_wall_length:
+    need = cfg.hypotheses.min_bounded_wall_length
+    length = last.t - first.t
+    if length >= need:
         return False
     tol = cfg.hypotheses.abut_tolerance
-    for e in (first, last):
-        if e.type is EndpointType.INDEFINITE and not _abuts(w, e.t, others or [], tol):
-            return False
+    for e, outward in ((first, -1.0), (last, 1.0)):
+        if e.type is not EndpointType.INDEFINITE or _abuts(w, e.t, others or [], tol):
+            continue
+        if profile is not None:
+            lo, hi = sorted((e.t, e.t + outward * (need - length)))
+            rays = rays_through_segment(profile, w.alpha, w.d, lo, hi, cfg.freespace)
+            if rays.violated.any():
+                continue  # the space it would need is seen to be free now
+            fs = cfg.freespace
+            lo, hi = sorted((e.t + outward * fs.floor_end_gap, e.t + outward * (need - length)))
+            if profile.floor is not None and profile.floor.open_across(
+                w.alpha, w.d, lo, hi, fs.floor_offset, fs.floor_min_share
+            ):
+                continue  # ... or floor was seen on both sides of it before
+        return False
     return True
 
 
@@ -330,7 +351,7 @@ def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> b
     nothing the camera observed."""
     if validity_problems(h, profile.origin, cfg.visibility):
         return False
-    if any(is_short_and_bounded(w, cfg, h.walls) for w in h.walls):
+    if any(is_short_and_bounded(w, cfg, h.walls, profile) for w in h.walls):
         return False
     if stacked_walls(h, profile.origin, cfg):
         return False
@@ -483,7 +504,7 @@ def repair_violations(
         w.segments = new_segments
     stacked = set(stacked_walls(child, profile.origin, cfg))
     for w in child.walls:
-        if w.segments and (is_short_and_bounded(w, cfg, child.walls) or w.id in stacked):
+        if w.segments and (is_short_and_bounded(w, cfg, child.walls, profile) or w.id in stacked):
             w.segments = []
             changed = True
     if not changed:
