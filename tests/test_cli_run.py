@@ -81,3 +81,21 @@ def test_streaming_api_recovers_the_room_walls() -> None:
     found = [m for m in matches if m.pred_id is not None and m.offset_error < 0.05]
     assert len(found) >= 2  # the walls in view, within 5 cm
     assert all(math.degrees(m.angle_error) <= 2.0 for m in found)
+
+
+@pytest.mark.slow
+def test_pipelined_run_is_identical(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    seq = cached_scene("corner", seed=0, frames=30)
+    a, b = tmp_path / "seq", tmp_path / "pipe"
+    assert main(["run", str(seq), "--out", str(a), "--quiet"]) == 0
+    assert main(["run", str(seq), "--out", str(b), "--quiet", "--pipelined"]) == 0
+    capsys.readouterr()
+    assert (a / "trajectory.txt").read_text() == (b / "trajectory.txt").read_text()
+    for kind in ("plane", "scene"):
+        for png in sorted((a / "labels" / kind).glob("*.png")):
+            assert np.array_equal(
+                read_label_png(png), read_label_png(b / "labels" / kind / png.name)
+            )
+    ja = json.loads((a / "interpretation.json").read_text())
+    jb = json.loads((b / "interpretation.json").read_text())
+    assert ja["walls"] == jb["walls"] and ja["clutter"] == jb["clutter"]

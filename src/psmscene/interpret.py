@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -100,6 +100,20 @@ def annotate_vertical_extent(
         f.visible_top = float(min(tops))
 
 
+@dataclass(slots=True)
+class Percept:
+    """What stage 1 of a frame found: the input to the hypothesis stage."""
+
+    frame: Frame  # depth limited to grid.max_depth
+    ground: GroundPlane
+    pose: PoseEstimate
+    world_from_camera: np.ndarray
+    features: FrameFeatures
+    profile: FreeSpaceProfile
+    floor_xy: np.ndarray  # (N, 2) world map points of the ground seen in this frame
+    timings: dict[str, float]
+
+
 class Interpreter:
     """On-line interpretation of an RGB-D stream (paper II and III)."""
 
@@ -124,8 +138,10 @@ class Interpreter:
         self.frames = 0
         self.last: FrameResult | None = None
 
-    def step(self, frame: Frame, labels: bool = False) -> FrameResult:
-        """Process one frame; with ``labels`` also paint labels/plane and labels/scene."""
+    def perceive(self, frame: Frame) -> Percept:
+        """Stage 1 of a frame: ground, pose, features and the free-space profile (paper II-A,
+        II-B, II-D). Depends only on earlier frames' stage 1, so in the pipelined mode it
+        runs for frame t+1 while :meth:`interpret` works on frame t."""
         cfg = self.cfg
         stride = cfg.grid.stride
         timings: dict[str, float] = {}
@@ -147,42 +163,66 @@ class Interpreter:
         cam_to_world = world_from_camera(ground, pose.pose)
         features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
         annotate_vertical_extent(features.vertical, cam_to_world, frame.camera)
-        t4 = self.clock()
-        timings["features"] = t4 - t3
         k = cfg.freespace.point_stride
-        sub = points[::k, ::k][valid[::k, ::k]]
-        world_pts = transform_points(cam_to_world, sub)
+        world_pts = transform_points(cam_to_world, points[::k, ::k][valid[::k, ::k]])
         heading = pose.pose.theta
         fov = frame.camera.horizontal_fov
         profile = build_profile(world_pts, cam_to_world[:2, 3], heading, fov, cfg.freespace)
         fk = cfg.freespace.floor_stride
         floor_pts = points[::fk, ::fk][ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
-        self.floor.add(transform_points(cam_to_world, floor_pts)[:, :2])
-        profile.floor = self.floor
+        floor_xy = transform_points(cam_to_world, floor_pts)[:, :2]
+        timings["features"] = self.clock() - t3
+        return Percept(frame, ground, pose, cam_to_world, features, profile, floor_xy, timings)
+
+    def interpret(self, p: Percept, labels: bool = False) -> FrameResult:
+        """Stage 2 of a frame: refine, generate and test the hypotheses (paper II-E-G), the
+        clutter, and with ``labels`` the label images of the MAP hypothesis (paper III)."""
+        t4 = self.clock()
+        timings = dict(p.timings)
+        self.floor.add(p.floor_xy)
+        p.profile.floor = self.floor
+        fov = p.frame.camera.horizontal_fov
         step = self.filter.step(
-            frame.index, features.vertical, features.point_sets, profile, heading, fov
+            p.frame.index,
+            p.features.vertical,
+            p.features.point_sets,
+            p.profile,
+            p.pose.pose.theta,
+            fov,
         )
-        self._accumulate_clutter(features, step)
+        self._accumulate_clutter(p.features, step)
         t5 = self.clock()
         timings["hypotheses"] = t5 - t4
         result = FrameResult(
-            frame.index,
-            frame.stem,
-            frame.timestamp,
-            ground,
-            pose,
-            cam_to_world,
-            features,
+            p.frame.index,
+            p.frame.stem,
+            p.frame.timestamp,
+            p.ground,
+            p.pose,
+            p.world_from_camera,
+            p.features,
             step,
-            profile,
+            p.profile,
             timings,
         )
         if labels:
-            result.plane_labels, result.scene_labels = self.paint(frame, result)
+            result.plane_labels, result.scene_labels = self.paint(p.frame, result)
             timings["labels"] = self.clock() - t5
         self.frames += 1
         self.last = result
         return result
+
+    def step(self, frame: Frame, labels: bool = False) -> FrameResult:
+        """Process one frame; with ``labels`` also paint labels/plane and labels/scene."""
+        return self.interpret(self.perceive(frame), labels)
+
+    def run(
+        self, frames: Iterable[Frame], labels: Callable[[Frame], bool] = lambda _: False
+    ) -> Iterator[FrameResult]:
+        """Step through ``frames``; ``labels(frame)`` says which frames get label images.
+        (The two-core pipelined mode is :func:`psmscene.pipeline.run_pipelined`.)"""
+        for frame in frames:
+            yield self.step(frame, labels(frame))
 
     def paint(self, frame: Frame, result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
         """labels/plane and labels/scene of the MAP hypothesis for this frame."""

@@ -39,6 +39,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
     p.add_argument("--config", type=Path, default=None, help="TOML configuration")
     p.add_argument(
+        "--pipelined",
+        action="store_true",
+        help="also time the two-core pipelined mode (frame t+1 perceived during frame t)",
+    )
+    p.add_argument(
         "--clock",
         choices=("cpu", "wall"),
         default="cpu",
@@ -100,6 +105,31 @@ def bench_sequence(
     }
 
 
+def bench_pipelined(path: Path, cfg: Any, frames: int | None, label_every: int) -> dict[str, Any]:
+    """Wall-clock frames per second of the whole run, sequential against pipelined (two
+    processes, :mod:`psmscene.pipeline`), in the same run."""
+    from psmscene.interpret import Interpreter
+    from psmscene.io.sequence import open_sequence
+    from psmscene.pipeline import run_pipelined
+
+    seq = open_sequence(path)
+    n = len(seq) if frames is None else min(frames, len(seq))
+    start = time.perf_counter()
+    interp = Interpreter(cfg)
+    for _ in interp.run((seq.read(i) for i in range(n)), lambda f: f.index % label_every == 0):
+        pass
+    sequential = n / (time.perf_counter() - start)
+    start = time.perf_counter()
+    _, results = run_pipelined(path, cfg, n, lambda i: i % label_every == 0)
+    count = sum(1 for _ in results)
+    pipelined = count / (time.perf_counter() - start)
+    return {
+        "sequential_fps": sequential,
+        "pipelined_fps": pipelined,
+        "gain": pipelined / sequential,
+    }
+
+
 def machine() -> dict[str, Any]:
     import cv2
     import numpy as np
@@ -148,6 +178,13 @@ def run(args: argparse.Namespace) -> int:
             f"hypotheses {r['hypotheses_median']:.0f} (max {r['hypotheses_max']})"
         )
         print(f"  median ms: {line}  (labels amortised {st['labels']['per_frame_ms']:.1f})")
+        if args.pipelined:
+            r["pipelined"] = bench_pipelined(path, cfg, args.frames, args.label_every)
+            pl = r["pipelined"]
+            print(
+                f"  two cores: sequential {pl['sequential_fps']:.1f} fps, pipelined "
+                f"{pl['pipelined_fps']:.1f} fps (x{pl['gain']:.2f}, wall clock)"
+            )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     import numpy as np
 

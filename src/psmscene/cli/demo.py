@@ -40,5 +40,6 @@ def run(args: argparse.Namespace) -> int:
         camera=None,
         max_frames=None,
         quiet=False,
+        pipelined=False,
     )
     return run_cmd.run(ns)

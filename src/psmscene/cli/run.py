@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -33,6 +34,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--camera", help="intrinsics preset fr1|fr2|fr3 or a camera.json")
     p.add_argument("--max-frames", type=int, default=None, help="stop after N frames")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument(
+        "--pipelined",
+        action="store_true",
+        help="use a second core: a second process reads and perceives frame t+1 while this "
+        "one interprets frame t (identical results)",
+    )
     return p
 
 
@@ -93,7 +100,6 @@ def run(args: argparse.Namespace) -> int:
     (out / "interpretation.json").unlink(missing_ok=True)  # present only when complete
     every = cfg.output.label_every
     total = len(seq) if args.max_frames is None else min(len(seq), args.max_frames)
-    interp = Interpreter(cfg)
     progress = Progress(total, not args.quiet)
     stamps: list[float] = []
     poses: list[np.ndarray] = []
@@ -102,13 +108,20 @@ def run(args: argparse.Namespace) -> int:
     path_xy: list[np.ndarray] = []
     poor = predicted = fallbacks = 0
     start = time.perf_counter()
-    for frame in seq:
-        if frame.index >= total:
-            break
-        want = frame.index % every == 0
-        result = interp.step(frame, labels=want)
-        stems.append(frame.stem)
-        stamps.append(frame.timestamp)
+    if args.pipelined:
+        from psmscene.pipeline import run_pipelined
+
+        interp, results = run_pipelined(
+            args.seq, cfg, total, lambda i: i % every == 0, camera=args.camera
+        )
+    else:
+        interp = Interpreter(cfg)
+        frames = itertools.takewhile(lambda f: f.index < total, seq)
+        results = interp.run(frames, lambda f: f.index % every == 0)
+    for result in results:
+        want = result.plane_labels is not None
+        stems.append(result.stem)
+        stamps.append(result.timestamp)
         poses.append(result.world_from_camera)
         path_xy.append(result.world_from_camera[:2, 3].copy())
         for k, v in result.timings.items():
@@ -117,8 +130,8 @@ def run(args: argparse.Namespace) -> int:
         predicted += result.pose.predicted
         fallbacks += not result.ground.measured
         if want and result.plane_labels is not None and result.scene_labels is not None:
-            write_label_png(out / "labels" / "plane" / f"{frame.stem}.png", result.plane_labels)
-            write_label_png(out / "labels" / "scene" / f"{frame.stem}.png", result.scene_labels)
+            write_label_png(out / "labels" / "plane" / f"{result.stem}.png", result.plane_labels)
+            write_label_png(out / "labels" / "scene" / f"{result.stem}.png", result.scene_labels)
         progress.update(len(stems), result.hypotheses)
     progress.close()
     elapsed = time.perf_counter() - start
