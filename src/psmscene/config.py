@@ -386,6 +386,12 @@ class HypothesisConfig:
     end_probe_step: float = param(0.15, "m", "spacing of the probes that type a wall end")
     end_probes: int = param(3, "", "probes beyond a wall end; most must see past it: occluding")
     extend_gap: float = param(0.3, "m", "a feature this close beyond an indefinite end extends it")
+    physical_priors: bool = param(
+        True,
+        "",
+        "False: only the paper's own validity rules (walls crossing, the robot in a wall) -- no "
+        "free-space repair, no furniture priors (capped planes, short or stacked walls)",
+    )
     min_bounded_wall_length: float = param(
         1.0, "m", "a wall with both ends known (not indefinite) is at least this long"
     )

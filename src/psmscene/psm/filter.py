@@ -163,7 +163,11 @@ class HypothesisFilter:
 
         # II-G: test
         capped = np.array(
-            [f.is_capped(g.cap_margin, cfg.features.max_height) for f in vertical], dtype=bool
+            [
+                g.physical_priors and f.is_capped(g.cap_margin, cfg.features.max_height)
+                for f in vertical
+            ],
+            dtype=bool,
         )
         prepared = prepare_features(vertical, point_sets, cfg.likelihood, capped)
         has_evidence = bool(vertical or point_sets)

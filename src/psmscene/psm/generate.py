@@ -99,7 +99,7 @@ def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[W
         f = features[i]
         if f.length < g.min_candidate_length:
             continue
-        if f.is_capped(g.cap_margin, cfg.features.max_height):
+        if g.physical_priors and f.is_capped(g.cap_margin, cfg.features.max_height):
             continue  # the camera sees above it: not a floor-to-ceiling wall
         for k, c in enumerate(cands):
             if angle_difference(c.alpha, f.alpha) > g.candidate_angle:
@@ -351,6 +351,8 @@ def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> b
     nothing the camera observed."""
     if validity_problems(h, profile.origin, cfg.visibility):
         return False
+    if not cfg.hypotheses.physical_priors:
+        return True
     if any(is_short_and_bounded(w, cfg, h.walls, profile) for w in h.walls):
         return False
     if stacked_walls(h, profile.origin, cfg):
@@ -468,6 +470,8 @@ def repair_violations(
     wall without segments is removed). Dihedral partners of removed ends become occluding.
     """
     g = cfg.hypotheses
+    if not g.physical_priors:
+        return None
     changed = False
     child = h.copy()
     for w in child.walls:
