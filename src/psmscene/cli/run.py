@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import sys
 import time
@@ -158,7 +159,14 @@ def run(args: argparse.Namespace) -> int:
             seq.groundtruth,
         )
         from psmscene.evaluate import write_metrics
+        from psmscene.wallscore import compare_walls, read_walls
 
+        truth_psm = seq.gt_dir / "psm.json"
+        if truth_psm.is_file():  # the final model's walls against the truth
+            truth, observed = read_walls(truth_psm)
+            align = None if metrics.ate is None else metrics.ate.alignment
+            walls = compare_walls(final.model.walls, truth, align, observed)
+            metrics = dataclasses.replace(metrics, walls=tuple(walls))
         write_metrics(out / "metrics.json", metrics)
     doc = interpretation_dict(
         final.frames,
