@@ -362,6 +362,12 @@ class HypothesisConfig:
     associate_offset: float = param(0.15, "m", "wall-feature association offset gate")
     endpoint_gate: float = param(0.2, "m", "occluding endpoint measurement gate", "II-E")
     endpoint_var: float = param(0.05**2, "m^2", "occluding endpoint measurement variance")
+    opening_edge_var: float = param(
+        0.15**2,
+        "m^2",
+        "variance of an opening's edge where the camera first saw through the wall (its gate is "
+        "3 sigma until measurements shrink it to the paper's 0.2 m)",
+    )
     endpoint_process_var: float = param(
         0.01**2, "m^2/frame", "process noise of an occluding endpoint's position"
     )

@@ -496,12 +496,14 @@ def repair_violations(
                     if ta - p.start.t >= g.min_wall_length:
                         next_pieces.append(
                             WallSegment(
-                                p.start, Endpoint(ta, EndpointType.OCCLUDING, g.endpoint_var)
+                                p.start, Endpoint(ta, EndpointType.OCCLUDING, g.opening_edge_var)
                             )
                         )
                     if p.end.t - tb >= g.min_wall_length:
                         next_pieces.append(
-                            WallSegment(Endpoint(tb, EndpointType.OCCLUDING, g.endpoint_var), p.end)
+                            WallSegment(
+                                Endpoint(tb, EndpointType.OCCLUDING, g.opening_edge_var), p.end
+                            )
                         )
                 pieces = next_pieces
             new_segments.extend(pieces)

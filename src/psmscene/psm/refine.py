@@ -112,7 +112,7 @@ def refine_endpoints(
                 continue
             k = int(np.argmin(np.abs(candidates - e.t)))
             z = float(candidates[k])
-            if abs(z - e.t) > g.endpoint_gate:
+            if abs(z - e.t) > max(g.endpoint_gate, 3.0 * math.sqrt(max(e.var, 0.0))):
                 continue
             var = (e.var if e.var > 0 else g.endpoint_var) + g.endpoint_process_var
             gain = var / (var + g.endpoint_var)
