@@ -34,8 +34,6 @@ class FreeSpaceProfile:
     range_step: float  # metres per range bin
     beyond: np.ndarray  # (A, K + 1) int32: points of bin a at range >= k * range_step
     total: np.ndarray  # (A,) int32: points per azimuth bin
-    nearest: np.ndarray  # (A,) float64: smallest range observed in the bin (inf if none)
-    farthest: np.ndarray  # (A,) float64: largest range observed in the bin (0 if none)
     floor: FloorMap | None = None  # the floor seen so far (all frames), if kept
 
     @property
@@ -93,14 +91,7 @@ def build_profile(
     beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
     beyond[:, :n_range] = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1]
     total = beyond[:, 0].copy()
-    nearest = np.full(n_bins, np.inf)
-    farthest = np.zeros(n_bins)
-    if a_idx.size:
-        np.minimum.at(nearest, a_idx, rng)
-        np.maximum.at(farthest, a_idx, rng)
-    return FreeSpaceProfile(
-        origin, az_start, az_step, cfg.range_step, beyond, total, nearest, farthest
-    )
+    return FreeSpaceProfile(origin, az_start, az_step, cfg.range_step, beyond, total)
 
 
 @dataclass(slots=True)
