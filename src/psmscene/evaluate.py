@@ -28,6 +28,7 @@ from psmscene.io.atomic import write_json_atomic
 from psmscene.io.labels import CLUTTER, UNLABELLED, WALL_BASE, read_label_png
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
+from psmscene.psm.model import Wall
 from psmscene.wallscore import WallMatch, compare_walls, read_walls
 
 _NVALUES = 1 << 16  # uint16 label values
@@ -241,6 +242,7 @@ def score_sequence(
     label_every: int = 10,
     groundtruth: str | Path | None = None,
     name: str | None = None,
+    model_walls: Sequence[Wall] | None = None,
 ) -> Metrics:
     """Score ``out_dir`` (CONTRACT.md section 2 layout) against ``gt_dir`` (section 3).
 
@@ -288,9 +290,9 @@ def score_sequence(
     walls = None
     truth_psm = gt_root / "psm.json"
     ours = out_root / "interpretation.json"
-    if truth_psm.is_file() and ours.is_file():
+    if truth_psm.is_file() and (model_walls is not None or ours.is_file()):
         truth_walls, observed = read_walls(truth_psm)
-        pred_walls, _ = read_walls(ours)
+        pred_walls = list(model_walls) if model_walls is not None else read_walls(ours)[0]
         walls = tuple(
             compare_walls(pred_walls, truth_walls, None if ate is None else ate.alignment, observed)
         )

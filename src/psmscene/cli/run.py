@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import sys
 import time
@@ -151,22 +150,16 @@ def run(args: argparse.Namespace) -> int:
     )
     metrics = None
     if seq.gt_dir is not None:
+        from psmscene.evaluate import write_metrics
+
         metrics = score_sequence(
             [p.stem for p in seq.pairs[:total]],
             seq.gt_dir,
             out,
             every,
             seq.groundtruth,
+            model_walls=final.model.walls,  # interpretation.json is written last
         )
-        from psmscene.evaluate import write_metrics
-        from psmscene.wallscore import compare_walls, read_walls
-
-        truth_psm = seq.gt_dir / "psm.json"
-        if truth_psm.is_file():  # the final model's walls against the truth
-            truth, observed = read_walls(truth_psm)
-            align = None if metrics.ate is None else metrics.ate.alignment
-            walls = compare_walls(final.model.walls, truth, align, observed)
-            metrics = dataclasses.replace(metrics, walls=tuple(walls))
         write_metrics(out / "metrics.json", metrics)
     doc = interpretation_dict(
         final.frames,
