@@ -487,11 +487,8 @@ def run_sequence(
     return RunResult(metrics, wall_ms, cpu_ms)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("seq", type=Path, help="TUM-layout sequence folder")
-    ap.add_argument("out", type=Path, help="output folder (labels/, metrics.json)")
-    ap.add_argument("--label-every", type=int, default=10, metavar="N")
+def add_params_arguments(ap: argparse.ArgumentParser) -> None:
+    """The --set and --all-cores options shared by the baseline scripts."""
     ap.add_argument(
         "--set",
         action="append",
@@ -500,10 +497,24 @@ def main(argv: list[str] | None = None) -> int:
         help="override a BaselineParams field (repeatable)",
     )
     ap.add_argument("--all-cores", action="store_true", help="do not pin to one CPU")
-    args = ap.parse_args(argv)
-    p = BaselineParams().with_overrides(args.set)
+
+
+def params_from_arguments(args: argparse.Namespace) -> BaselineParams:
+    """BaselineParams from --set; pins the process to one CPU unless --all-cores."""
+    params = BaselineParams().with_overrides(args.set)
     if not args.all_cores:
         pin_one_core()
+    return params
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("seq", type=Path, help="TUM-layout sequence folder")
+    ap.add_argument("out", type=Path, help="output folder (labels/, metrics.json)")
+    ap.add_argument("--label-every", type=int, default=10, metavar="N")
+    add_params_arguments(ap)
+    args = ap.parse_args(argv)
+    p = params_from_arguments(args)
     res = run_sequence(args.seq, args.out, p, args.label_every)
     m = res.metrics
     print(json.dumps(asdict(p)))

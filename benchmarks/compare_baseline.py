@@ -32,7 +32,12 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from baseline_ransac import BaselineParams, RunResult, pin_one_core, run_sequence  # noqa: E402
+from baseline_ransac import (  # noqa: E402
+    RunResult,
+    add_params_arguments,
+    params_from_arguments,
+    run_sequence,
+)
 
 from psmscene.evaluate import combine  # noqa: E402
 from psmscene.io.atomic import write_json_atomic  # noqa: E402
@@ -79,18 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ours", type=Path, metavar="DIR", help="DIR/SCENE/metrics.json of ours")
     ap.add_argument("--json", type=Path, metavar="PATH", help="write the table as JSON")
     ap.add_argument("--out", type=Path, metavar="DIR", help="keep the baseline's outputs here")
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a BaselineParams field (repeatable)",
-    )
-    ap.add_argument("--all-cores", action="store_true", help="do not pin to one CPU")
+    add_params_arguments(ap)
     args = ap.parse_args(argv)
-    params = BaselineParams().with_overrides(args.set)
-    if not args.all_cores:
-        pin_one_core()
+    params = params_from_arguments(args)
     tmp = None
     if args.out is None:
         tmp = tempfile.TemporaryDirectory(prefix="psm-baseline-")
