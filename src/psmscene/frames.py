@@ -17,11 +17,34 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import IntEnum, StrEnum
 
 import numpy as np
 
 from psmscene.geometry import Pose2, rigid_matrix
+
+# Label image values (CONTRACT.md section 2): uint16, one per pixel.
+UNLABELLED = 0  # no valid depth, or outside what is modelled
+GROUND = 1
+CLUTTER = 2
+CEILING = 3
+WALL_BASE = 100  # wall with id k is WALL_BASE + k
+MAX_WALL_ID = 65000  # wall ids in the outputs are 0 <= k < MAX_WALL_ID
+
+
+def wall_label(wall_id: int) -> int:
+    """The label value of wall ``wall_id`` (CONTRACT.md section 2)."""
+    if not 0 <= wall_id < MAX_WALL_ID:
+        raise ValueError(f"wall id {wall_id} outside [0, {MAX_WALL_ID})")
+    return WALL_BASE + wall_id
+
+
+class PoseQuality(StrEnum):
+    """How far a frame's 3-DoF pose can be trusted (paper II-B)."""
+
+    GOOD = "good"
+    POOR = "poor"  # the 3-DoF model does not hold, or a weak fit
+    LOST = "lost"  # no fit: constant-motion prediction without support
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,7 +160,7 @@ class PoseEstimate:
     inliers: int = 0  # of those, RANSAC inliers of the 3-DoF fit
     icp_residual: float = float("nan")  # RMS point-to-plane residual after ICP, metres
     predicted: bool = False  # True: too few correspondences, constant motion was used
-    quality: str = "good"  # "good", "poor" (model does not hold / weak fit) or "lost"
+    quality: PoseQuality = PoseQuality.GOOD
 
 
 class PixelKind(IntEnum):

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from psmscene.config import PoseConfig
-from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, PoseEstimate
+from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, PoseEstimate, PoseQuality
 from psmscene.geometry import Pose2
 from psmscene.icp import (
     IcpSettings,
@@ -39,7 +39,7 @@ from psmscene.icp import (
     source_from_target,
 )
 
-GOOD, POOR, LOST = "good", "poor", "lost"
+GOOD, POOR, LOST = PoseQuality.GOOD, PoseQuality.POOR, PoseQuality.LOST
 
 
 # --------------------------------------------------------------------------- 2-D fitting

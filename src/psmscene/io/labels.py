@@ -8,20 +8,15 @@ import cv2
 import numpy as np
 
 from psmscene.errors import InputError
+from psmscene.frames import (  # noqa: F401  (re-exported until every caller imports frames)
+    CLUTTER,
+    GROUND,
+    MAX_WALL_ID,
+    UNLABELLED,
+    WALL_BASE,
+    wall_label,
+)
 from psmscene.io.atomic import write_bytes_atomic
-
-UNLABELLED = 0
-GROUND = 1
-CLUTTER = 2
-WALL_BASE = 100
-MAX_WALL_ID = 65000
-
-
-def wall_label(wall_id: int) -> int:
-    """The label value of wall ``wall_id``."""
-    if not 0 <= wall_id < MAX_WALL_ID:
-        raise ValueError(f"wall id {wall_id} outside [0, {MAX_WALL_ID})")
-    return WALL_BASE + wall_id
 
 
 def write_label_png(path: str | Path, labels: np.ndarray) -> None:
