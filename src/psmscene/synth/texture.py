@@ -47,6 +47,7 @@ MATERIALS: dict[str, Material] = {
     "plaster": Material((0.72, 0.71, 0.66), (0.90, 0.88, 0.82), 0.6, 1.5, 1.0, P_POSTERS),
     "plaster_blue": Material((0.55, 0.63, 0.72), (0.74, 0.80, 0.88), 0.6, 1.5, 1.0, P_POSTERS),
     "plaster_green": Material((0.60, 0.70, 0.58), (0.78, 0.86, 0.74), 0.6, 1.5, 1.0, P_POSTERS),
+    "plaster_plain": Material((0.80, 0.79, 0.76), (0.84, 0.83, 0.80), 2.0, 0.6, 1.0, P_NONE),
     "plaster_warm": Material((0.78, 0.68, 0.55), (0.92, 0.84, 0.72), 0.6, 1.5, 1.0, P_POSTERS),
     "ceiling": Material((0.82, 0.82, 0.80), (0.90, 0.90, 0.88), 0.5, 1.0, 1.0, P_GRID, 0.6,
                         (0.6, 0.6, 0.6)),
