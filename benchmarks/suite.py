@@ -1,0 +1,230 @@
+"""The suite benchmark: accuracy on randomised scenes the method was not tuned on (issue 10).
+
+    PYTHONPATH=src python benchmarks/suite.py --range validation --out /tmp/suite
+        [--per-family 10] [--frames 60] [--methods ours no_clutter no_priors ransac] [--jobs 2]
+
+Seeds are split once, here, into a development range (``DEVELOPMENT``: seeds 0-9999 of each
+family, for tuning) and a validation range (``VALIDATION``: seeds 10000-19999, never looked
+at while tuning). ``--per-family N`` takes the first N seeds of the range for each family
+(corridor, junction, room, hall). Each scene is rendered once into ``OUT/seq`` (the first
+``--frames`` frames of its 120), then every method runs on it into ``OUT/runs/METHOD``:
+
+* ``ours``: ``psmscene run`` with the default configuration;
+* ``no_clutter``: ``psmscene run --no-clutter`` (the paper's ablation, III);
+* ``no_priors``: ``[hypotheses] physical_priors = false`` (our validity priors off);
+* ``ransac``: ``benchmarks/baseline_ransac.py``, the per-frame Open3D RANSAC labeller
+  (needs the ``open3d`` extra; skipped with a note when it is missing).
+
+The table (``OUT/suite.md`` and ``OUT/suite.json``) gives per family and overall the mean,
+5th percentile and worst Plane / Scene Accuracy over scenes (CONTRACT.md section 3) and the
+**wall-loss rate**: over the scored frames where a true wall covers at least 10 % of the
+image and has been in view in at least 10 frames so far, the share where under 90 % of its
+pixels are labelled as a wall (any wall id) in labels/plane.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+FAMILIES = ("corridor", "junction", "room", "hall")
+DEVELOPMENT = range(0, 10_000)
+VALIDATION = range(10_000, 20_000)
+METHODS = ("ours", "no_clutter", "no_priors", "ransac")
+HERE = Path(__file__).resolve().parent
+NO_PRIORS_TOML = "[hypotheses]\nphysical_priors = false\n"
+WALL_SHARE = 0.10  # a wall covering at least this share of the image ...
+WALL_FRAMES = 10  # ... seen in at least this many frames so far ...
+WALL_LABELLED = 0.90  # ... is lost when fewer of its pixels than this are labelled wall
+
+
+@dataclass(frozen=True)
+class Job:
+    family: str
+    seed: int
+    frames: int
+    root: Path
+    methods: tuple[str, ...]
+
+    @property
+    def name(self) -> str:
+        return f"{self.family}-{self.seed}"
+
+    @property
+    def seq(self) -> Path:
+        return self.root / "seq" / self.name
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        env[var] = "1"
+    src = str(HERE.parent / "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _render(job: Job) -> None:
+    if (job.seq / "gt" / "synth.json").is_file():
+        return
+    from psmscene.synth.random_scenes import random_scene
+    from psmscene.synth.writer import write_sequence
+
+    write_sequence(random_scene(job.seed, job.family), job.seq, frames=job.frames, force=True)
+
+
+def _command(method: str, seq: Path, out: Path, root: Path) -> list[str]:
+    if method == "ransac":
+        return [sys.executable, str(HERE / "baseline_ransac.py"), str(seq), str(out)]
+    cmd = [sys.executable, "-m", "psmscene", "run", str(seq), "--out", str(out), "--quiet"]
+    if method == "no_clutter":
+        cmd.append("--no-clutter")
+    elif method == "no_priors":
+        toml = root / "no_priors.toml"
+        cmd += ["--config", str(toml)]
+    return cmd
+
+
+def wall_loss(seq: Path, out: Path, label_every: int = 10) -> tuple[int, int]:
+    """(lost, eligible) wall-frames of one run (see the module docstring)."""
+    stems = [line.split()[1].split("/")[-1].rsplit(".", 1)[0]
+             for line in (seq / "rgb.txt").read_text().splitlines()
+             if line.strip() and not line.startswith("#")]  # fmt: skip
+    seen: dict[int, int] = {}
+    lost = eligible = 0
+    for i, stem in enumerate(stems):
+        gt = cv2.imread(str(seq / "gt" / "plane" / f"{stem}.png"), cv2.IMREAD_UNCHANGED)
+        ids, counts = np.unique(gt[gt >= 100], return_counts=True)
+        for k in ids:
+            seen[int(k)] = seen.get(int(k), 0) + 1
+        if i % label_every:
+            continue
+        pred_path = out / "labels" / "plane" / f"{stem}.png"
+        pred = cv2.imread(str(pred_path), cv2.IMREAD_UNCHANGED) if pred_path.is_file() else None
+        for k, n in zip(ids, counts, strict=True):
+            if n < WALL_SHARE * gt.size or seen[int(k)] < WALL_FRAMES:
+                continue
+            eligible += 1
+            walled = 0 if pred is None else int(np.count_nonzero(pred[gt == k] >= 100))
+            lost += int(walled < WALL_LABELLED * n)
+    return lost, eligible
+
+
+def _run(job: Job) -> list[dict[str, Any]]:
+    _render(job)
+    rows = []
+    for method in job.methods:
+        out = job.root / "runs" / method / job.name
+        metrics = out / "metrics.json"
+        t0 = time.perf_counter()
+        if not metrics.is_file():
+            proc = subprocess.run(
+                _command(method, job.seq, out, job.root), capture_output=True, text=True,
+                env=_env(),
+            )  # fmt: skip
+            if proc.returncode != 0 or not metrics.is_file():
+                err = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+                rows.append({"family": job.family, "seed": job.seed, "method": method,
+                             "error": err})  # fmt: skip
+                continue
+        m = json.loads(metrics.read_text())
+        lost, eligible = wall_loss(job.seq, out)
+        rows.append({
+            "family": job.family, "seed": job.seed, "method": method,
+            "plane": m["plane_accuracy"], "scene": m["scene_accuracy"],
+            "clutterness": m.get("clutterness"), "lost": lost, "eligible": eligible,
+            "seconds": time.perf_counter() - t0,
+        })  # fmt: skip
+    return rows
+
+
+def _stats(values: list[float]) -> tuple[float, float, float]:
+    a = np.array(values, dtype=np.float64)
+    return float(a.mean()), float(np.percentile(a, 5)), float(a.min())
+
+
+def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str, dict[str, Any]]:
+    """The markdown table and its JSON form."""
+    ok = [r for r in rows if "error" not in r]
+    table: dict[str, Any] = {}
+    lines = [
+        "| family | method | scenes | Plane mean | p5 | worst | Scene mean | p5 | worst "
+        "| wall loss |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for family in (*FAMILIES, "all"):
+        for method in methods:
+            sel = [r for r in ok if r["method"] == method and family in ("all", r["family"])]
+            if not sel:
+                continue
+            p = _stats([r["plane"] for r in sel])
+            s = _stats([r["scene"] for r in sel])
+            lost = sum(r["lost"] for r in sel)
+            eligible = sum(r["eligible"] for r in sel)
+            loss = lost / eligible if eligible else 0.0
+            table[f"{family}/{method}"] = {"scenes": len(sel), "plane": p, "scene": s,
+                                           "wall_loss": loss, "wall_frames": eligible}  # fmt: skip
+            lines.append(
+                f"| {family} | {method} | {len(sel)} | {100 * p[0]:.2f} | {100 * p[1]:.2f} | "
+                f"{100 * p[2]:.2f} | {100 * s[0]:.2f} | {100 * s[1]:.2f} | {100 * s[2]:.2f} | "
+                f"{100 * loss:.1f} % of {eligible} |"
+            )
+    errors = [r for r in rows if "error" in r]
+    for r in errors:
+        lines.append(f"\nfailed: {r['method']} on {r['family']}-{r['seed']}: {r['error']}")
+    return "\n".join(lines) + "\n", table
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--range", choices=("development", "validation"), default="validation")
+    ap.add_argument("--per-family", type=int, default=10, metavar="N")
+    ap.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
+    ap.add_argument("--frames", type=int, default=60, metavar="N")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N")
+    ap.add_argument("--out", type=Path, required=True, metavar="DIR")
+    args = ap.parse_args(argv)
+    methods = tuple(args.methods)
+    if "ransac" in methods:
+        try:
+            import open3d  # noqa: F401
+        except ImportError:
+            print("open3d is not installed: the RANSAC baseline is left out", file=sys.stderr)
+            methods = tuple(m for m in methods if m != "ransac")
+    seeds = DEVELOPMENT if args.range == "development" else VALIDATION
+    root: Path = args.out
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "no_priors.toml").write_text(NO_PRIORS_TOML)
+    jobs = [Job(f, seeds[k], args.frames, root, methods)
+            for f in args.families for k in range(args.per_family)]  # fmt: skip
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
+        for done, result in enumerate(pool.map(_run, jobs), start=1):
+            rows.extend(result)
+            print(f"\r{done}/{len(jobs)} scenes", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    md, table = summarise(rows, methods)
+    elapsed = time.perf_counter() - t0
+    header = (f"Suite, {args.range} range, {len(jobs)} scenes x {args.frames} frames, "
+              f"{elapsed / 60:.1f} min with {args.jobs} jobs\n\n")  # fmt: skip
+    (root / "suite.md").write_text(header + md)
+    (root / "suite.json").write_text(json.dumps({"rows": rows, "table": table}, indent=1))
+    print(header + md)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
