@@ -1,4 +1,6 @@
+import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 from map_scenes import Surface, observe
@@ -23,13 +25,19 @@ def _corridor() -> list[Surface]:
 
 
 def _run(cfg: Config, surfaces, poses):
-    f = HypothesisFilter(cfg)
+    f = HypothesisFilter.from_config(cfg)
     step = None
     for i, (x, y, th) in enumerate(poses):
-        pts, feats = observe(surfaces, np.array([x, y]), th)
-        prof = build_profile(pts, np.array([x, y]), th, FOV, cfg.freespace)
-        step = f.step(i, feats, [], prof, th, FOV)
+        step = f.step(i, *_frame(cfg, surfaces, (x, y, th)))
     return f, step
+
+
+def _frame(cfg: Config, surfaces, pose):
+    """The filter's input for one pose: features, point sets, profile, floor, heading, fov."""
+    x, y, th = pose
+    pts, feats = observe(surfaces, np.array([x, y]), th)
+    prof = build_profile(pts, np.array([x, y]), th, FOV, cfg.freespace)
+    return feats, [], prof, None, th, FOV
 
 
 def _wall(h, alpha, d, tol_a=0.03, tol_d=0.06):
@@ -63,13 +71,26 @@ def test_corridor_map_has_side_walls_doorway_and_far_wall() -> None:
     assert step.hypotheses <= cfg.hypotheses.max_hypotheses
 
 
-def test_hypothesis_count_stays_bounded() -> None:
+def test_the_cap_keeps_exactly_the_most_probable_survivors() -> None:
+    """The same filter state stepped with an unbounded cap and with a small one: the small
+    set is the top k of the large one by posterior, MAP first, renormalised."""
     cfg = Config()
-    poses = [(0.05 * (i % 60), 0.0, 0.0) for i in range(150)]
-    f = HypothesisFilter(cfg)
-    counts = []
-    for i, (x, y, th) in enumerate(poses):
-        pts, feats = observe(_corridor(), np.array([x, y]), th)
-        prof = build_profile(pts, np.array([x, y]), th, FOV, cfg.freespace)
-        counts.append(f.step(i, feats, [], prof, th, FOV).hypotheses)
-    assert max(counts) <= cfg.hypotheses.max_hypotheses
+    cfg.hypotheses = replace(cfg.hypotheses, max_hypotheses=10**6, prune_ratio=1e-12)
+    poses = [(-2.0 + 0.1 * i, 0.0, 0.0) for i in range(21)]
+    big, _ = _run(cfg, _corridor(), poses[:20])  # frame 20 generates children
+    k = 3
+    small = copy.deepcopy(big)
+    small.params = replace(big.params, hypotheses=replace(cfg.hypotheses, max_hypotheses=k))
+    frame = _frame(cfg, _corridor(), poses[20])
+    big_step, small_step = big.step(20, *frame), small.step(20, *frame)
+    assert big_step.hypotheses > k and small_step.hypotheses == k == len(small.hypotheses)
+    lp_big = np.array([h.log_posterior for h in big.hypotheses])
+    lp_small = np.array([h.log_posterior for h in small.hypotheses])
+    assert np.all(np.diff(lp_big) <= 0) and np.all(np.diff(lp_small) <= 0)  # MAP first
+    top = sorted(big.hypotheses, key=lambda h: -h.log_posterior)[:k]
+    assert [h.signature() for h in small.hypotheses] == [h.signature() for h in top]
+    assert small_step.map_hypothesis.signature() == big_step.map_hypothesis.signature()
+    for lp in (lp_big, lp_small):
+        assert math.isclose(float(np.exp(lp).sum()), 1.0, rel_tol=1e-12)
+    np.testing.assert_allclose(np.exp(lp_small), np.exp(lp_big[:k]) / np.exp(lp_big[:k]).sum())
+    assert small_step.posterior == math.exp(lp_small[0]) > big_step.posterior

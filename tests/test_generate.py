@@ -17,6 +17,8 @@ from psmscene.psm.model import EndpointType
 from psmscene.psm.refine import refine_hypothesis
 
 CFG = Config()
+G, FS, VIS = CFG.hypotheses, CFG.freespace, CFG.visibility
+MAX_H = CFG.features.max_height
 FOV = math.radians(57)
 
 
@@ -40,9 +42,9 @@ def test_corner_gives_a_dihedral_hypothesis() -> None:
         Surface(np.array([1.5, -4.0]), np.array([1.5, 2.0]), 2.5),
     ]
     profile, feats = _frame(surfaces, (0.0, 0.0), math.radians(50))
-    cands = wall_candidates(feats, CFG)
+    cands = wall_candidates(feats, G, MAX_H)
     assert len(cands) == 2
-    hyps = simple_hypotheses(cands, profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(cands, profile, None, IdSource(), 0, G, FS, VIS)
     corner = [h for h in hyps if len(h.walls) == 2]
     assert corner, "no two-wall hypothesis"
     h = corner[0]
@@ -65,7 +67,9 @@ def test_corridor_gives_a_parallel_pair_and_no_wall_across_it() -> None:
         Surface(np.array([-2.0, -1.0]), np.array([8.0, -1.0]), 2.5),
     ]
     profile, feats = _frame(surfaces, (0.0, 0.0), 0.0)
-    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(
+        wall_candidates(feats, G, MAX_H), profile, None, IdSource(), 0, G, FS, VIS
+    )
     pairs = [h for h in hyps if len(h.walls) == 2]
     assert any(_has_wall(h, math.pi / 2, 1.0) and _has_wall(h, math.pi / 2, -1.0) for h in pairs)
     # the two corridor walls can never be joined at a corner
@@ -86,7 +90,9 @@ def test_box_front_wall_is_rejected() -> None:
     pts, feats = observe(surfaces, cam, math.pi / 2)
     above = [[x, 3.0, z] for x in np.linspace(-1.0, 1.0, 600) for z in np.arange(0.7, 1.2, 0.05)]
     profile = build_profile(np.vstack([pts, above]), cam, math.pi / 2, FOV, CFG.freespace)
-    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(
+        wall_candidates(feats, G, MAX_H), profile, None, IdSource(), 0, G, FS, VIS
+    )
     assert hyps
     for h in hyps:
         assert not _has_wall(h, math.pi / 2, 1.5, tol_d=0.1), "a wall at the box front survived"
@@ -105,11 +111,13 @@ def test_seeing_through_a_wall_opens_a_doorway() -> None:
     ids = IdSource()
     h = next(
         h
-        for h in simple_hypotheses(wall_candidates(feats0, CFG), profile0, ids, 0, CFG)
+        for h in simple_hypotheses(
+            wall_candidates(feats0, G, MAX_H), profile0, None, ids, 0, G, FS, VIS
+        )
         if len(h.walls) == 1
     )
     profile1, _ = _frame(walls_seen, (0.0, 0.0), math.pi / 2)
-    child = repair_violations(h, profile1, ids, 1, CFG)
+    child = repair_violations(h, profile1, None, ids, 1, G, FS)
     assert child is not None
     w = child.walls[0]
     assert len(w.segments) == 2
@@ -128,12 +136,16 @@ def test_combine_adds_the_far_wall_with_corners() -> None:
     ids = IdSource()
     p0, f0 = _frame(side, (-1.0, 0.0), 0.0)  # far wall out of range
     parent = next(
-        h for h in simple_hypotheses(wall_candidates(f0, CFG), p0, ids, 0, CFG) if len(h.walls) == 2
+        h
+        for h in simple_hypotheses(wall_candidates(f0, G, MAX_H), p0, None, ids, 0, G, FS, VIS)
+        if len(h.walls) == 2
     )
     p1, f1 = _frame([*side, far], (1.0, 0.0), 0.0)
-    refine_hypothesis(parent, f1, parent.wall_ids(), p1, CFG)  # as the filter does first
-    simple = simple_hypotheses(wall_candidates(f1, CFG), p1, ids, 1, CFG)
-    children = [c for s in simple if (c := combine(parent, s, p1, ids, 1, CFG)) is not None]
+    refine_hypothesis(parent, f1, parent.wall_ids(), p1, G, FS)  # as the filter does first
+    simple = simple_hypotheses(wall_candidates(f1, G, MAX_H), p1, None, ids, 1, G, FS, VIS)
+    children = [
+        c for s in simple if (c := combine(parent, s, p1, None, ids, 1, G, FS, VIS)) is not None
+    ]
     best = [c for c in children if len(c.walls) == 3 and _has_wall(c, 0.0, 4.5)]
     assert best
     c = best[0]
@@ -157,7 +169,9 @@ def test_pillar_faces_are_not_walls() -> None:
         Surface(np.array([0.25, 1.5]), np.array([0.25, 2.0]), 2.5),
     ]
     profile, feats = _frame(surfaces, (0.1, 0.0), math.pi / 2)
-    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(
+        wall_candidates(feats, G, MAX_H), profile, None, IdSource(), 0, G, FS, VIS
+    )
     assert any(_has_wall(h, math.pi / 2, 2.0) for h in hyps)
     assert not any(_has_wall(h, math.pi / 2, 1.5) for h in hyps)
 
@@ -170,7 +184,9 @@ def test_wardrobe_in_front_of_a_wall_is_not_a_wall() -> None:
         Surface(np.array([-1.5, 2.1]), np.array([-0.3, 2.1]), 2.4),
     ]
     profile, feats = _frame(surfaces, (0.0, 0.0), math.pi / 2)
-    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(
+        wall_candidates(feats, G, MAX_H), profile, None, IdSource(), 0, G, FS, VIS
+    )
     both = [h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)]
     assert not both
     assert any(_has_wall(h, math.pi / 2, 2.5) for h in hyps)
@@ -184,7 +200,9 @@ def test_wardrobe_beside_a_wall_end_is_not_a_wall() -> None:
         Surface(np.array([-0.3, 2.1]), np.array([1.5, 2.1]), 2.4),
     ]
     profile, feats = _frame(surfaces, (0.0, 0.0), math.pi / 2)
-    hyps = simple_hypotheses(wall_candidates(feats, CFG), profile, IdSource(), 0, CFG)
+    hyps = simple_hypotheses(
+        wall_candidates(feats, G, MAX_H), profile, None, IdSource(), 0, G, FS, VIS
+    )
     assert not [
         h for h in hyps if _has_wall(h, math.pi / 2, 2.5) and _has_wall(h, math.pi / 2, 2.1)
     ]
@@ -202,8 +220,8 @@ def test_pillar_side_abutting_a_wall_is_not_a_wall() -> None:
         EndpointType.OCCLUDING,
         EndpointType.INDEFINITE,
     )
-    assert is_short_and_bounded(side, CFG, [wall, side])
-    assert not is_short_and_bounded(side, CFG, [side])  # free end: may go on
+    assert is_short_and_bounded(side, G, FS, [wall, side])
+    assert not is_short_and_bounded(side, G, FS, [side])  # free end: may go on
 
 
 def test_pillar_side_with_open_floor_beyond_is_not_a_wall() -> None:
@@ -223,9 +241,20 @@ def test_pillar_side_with_open_floor_beyond_is_not_a_wall() -> None:
     profile, _ = _frame(
         [Surface(np.array([4.2, -7.0]), np.array([4.2, 1.0]), 2.5)], (0.0, 3.0), 0.0
     )
-    assert not is_short_and_bounded(side, CFG, [wall, side], profile)  # nothing known yet
+    assert not is_short_and_bounded(side, G, FS, [wall, side], profile)  # nothing known yet
     floor = FloorMap(0.05)
     rng = np.random.default_rng(0)
     floor.add(np.column_stack([rng.uniform(2.0, 3.5, 30000), rng.uniform(-2.0, -0.5, 30000)]))
-    profile.floor = floor  # floor was seen where the side would have to go on
-    assert is_short_and_bounded(side, CFG, [wall, side], profile)
+    # floor was seen where the side would have to go on
+    assert is_short_and_bounded(side, G, FS, [wall, side], profile, floor)
+
+
+def test_wall_ids_never_recycle() -> None:
+    """Corner partners and duplicate signatures key on wall ids: no wrap within a run."""
+    ids = IdSource()
+    walls = [ids.wall() for _ in range(70_000)]
+    assert walls == list(range(70_000))  # monotone, unique past the old 65000 wrap
+    late = IdSource(next_hypothesis=0, next_wall=2**40)
+    assert [late.wall(), late.wall()] == [2**40, 2**40 + 1]
+    hyps = [ids.hypothesis() for _ in range(3)]
+    assert hyps == [0, 1, 2]

@@ -23,6 +23,7 @@ from psmscene.psm.visibility import visible_walls
 
 O = EndpointType.OCCLUDING
 FOV = math.radians(57.0)
+CFG = LikelihoodConfig()  # the paper's defaults
 
 
 def vf(p0: tuple[float, float], p1: tuple[float, float]) -> VerticalPlaneFeature:
@@ -181,21 +182,21 @@ def expl(v: list[bool], ev: list[float], c: list[bool], ec: list[float]) -> Expl
 
 
 def test_coverage_renormalises_a_missing_feature_kind() -> None:
-    assert coverage(expl([True, False], [0, 0], [True, False, False], [0] * 3)) == pytest.approx(
-        0.7 * 0.5 + 0.3 / 3
-    )
-    assert coverage(expl([True, False, True, False], [0] * 4, [], [])) == pytest.approx(0.5)
-    assert coverage(expl([], [], [True, False], [0, 0])) == pytest.approx(0.5)
-    assert coverage(expl([], [], [], [])) == 1.0
+    assert coverage(
+        expl([True, False], [0, 0], [True, False, False], [0] * 3), CFG
+    ) == pytest.approx(0.7 * 0.5 + 0.3 / 3)
+    assert coverage(expl([True, False, True, False], [0] * 4, [], []), CFG) == pytest.approx(0.5)
+    assert coverage(expl([], [], [True, False], [0, 0]), CFG) == pytest.approx(0.5)
+    assert coverage(expl([], [], [], []), CFG) == 1.0
 
 
 def test_rms_error_and_accuracy() -> None:
     e = expl([True, True, False], [0.03, 0.06, 0.5], [True], [0.09])
     expected = math.sqrt((0.7 * (0.03**2 + 0.06**2) + 0.3 * 0.09**2) / (0.7 * 2 + 0.3))
-    assert rms_error(e) == pytest.approx(expected)
-    assert accuracy(e) == pytest.approx(math.exp(-(expected**2) / (2 * 0.04)))
+    assert rms_error(e, CFG) == pytest.approx(expected)
+    assert accuracy(e, CFG) == pytest.approx(math.exp(-(expected**2) / (2 * 0.04)))
     none = expl([False], [0.01], [False], [0.01])
-    assert math.isnan(rms_error(none)) and accuracy(none) == 0.0
+    assert math.isnan(rms_error(none, CFG)) and accuracy(none, CFG) == 0.0
 
 
 def test_simplicity() -> None:
@@ -211,10 +212,10 @@ def test_simplicity() -> None:
 
 def test_no_features_means_no_evidence_and_nothing_explained_means_zero() -> None:
     h = PSMHypothesis(0, [Wall.through(0, (-1, 2), (1, 2), O, O)])
-    empty = prepare_features([], [])
-    t = likelihood(h, empty, 1)
+    empty = prepare_features([], [], CFG)
+    t = likelihood(h, empty, 1, CFG)
     assert (t.value, t.coverage, t.accuracy, t.simplicity, t.has_evidence) == (1, 1, 1, 1, False)
-    t = likelihood(h, prepare_features([vf((-1, 5), (1, 5))], []), 1)
+    t = likelihood(h, prepare_features([vf((-1, 5), (1, 5))], [], CFG), 1, CFG)
     assert t.value == 0.0 and t.coverage == 0.0 and t.accuracy == 0.0 and t.has_evidence
 
 
@@ -301,7 +302,7 @@ def test_explaining_a_superset_never_lowers_coverage() -> None:
         vb, cb = va | (rng.random(nv) < 0.3), ca | (rng.random(nc) < 0.3)
         a = expl(va.tolist(), ev.tolist(), ca.tolist(), ec.tolist())
         b = expl(vb.tolist(), ev.tolist(), cb.tolist(), ec.tolist())
-        assert coverage(b) >= coverage(a) - 1e-15
+        assert coverage(b, CFG) >= coverage(a, CFG) - 1e-15
 
 
 def test_a_wall_out_of_everyone_s_way_changes_nothing_but_simplicity() -> None:
@@ -310,11 +311,11 @@ def test_a_wall_out_of_everyone_s_way_changes_nothing_but_simplicity() -> None:
         h, vertical, point_sets = random_scene(rng)
         if not vertical and not point_sets:
             continue
-        pf = prepare_features(vertical, point_sets)
+        pf = prepare_features(vertical, point_sets, CFG)
         more = h.copy()
         more.walls.append(Wall.through(99, (100.0, 100.0), (101.0, 103.0), O, O))
-        a, b = explain(h, vertical, point_sets), explain(more, vertical, point_sets)
+        a, b = explain(h, vertical, point_sets, CFG), explain(more, vertical, point_sets, CFG)
         assert a.v_explained.tolist() == b.v_explained.tolist()
-        assert coverage(b) == coverage(a)
-        ta, tb = likelihood(h, pf, 2), likelihood(more, pf, 3)
+        assert coverage(b, CFG) == coverage(a, CFG)
+        ta, tb = likelihood(h, pf, 2, CFG), likelihood(more, pf, 3, CFG)
         assert tb.accuracy == ta.accuracy and tb.simplicity < ta.simplicity

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from psmscene.config import VisibilityConfig
 from psmscene.errors import InputError
 from psmscene.geometry import along_line, signed_distance
 from psmscene.psm.model import (
@@ -19,6 +20,7 @@ from psmscene.psm.model import (
 )
 
 D, O, I = EndpointType.DIHEDRAL, EndpointType.OCCLUDING, EndpointType.INDEFINITE
+VIS = VisibilityConfig()  # the defaults
 
 
 def corner() -> PSMHypothesis:
@@ -235,35 +237,35 @@ def test_json_errors_name_the_file_and_problem(data: object, problem: str) -> No
 
 def test_validity_corner_and_t_junction_are_valid() -> None:
     h = corner()
-    assert validity_problems(h, np.zeros(2)) == []
+    assert validity_problems(h, np.zeros(2), VIS) == []
     # T-junction: a wall ending on the middle of another
     t = PSMHypothesis(
         0,
         [Wall.through(0, (-2, 2), (2, 2), I, I), Wall.through(1, (0.5, 2), (0.5, 4), D, O)],
     )
-    assert is_physically_valid(t, np.zeros(2))
+    assert is_physically_valid(t, np.zeros(2), VIS)
 
 
 def test_validity_rejects_crossings_clearance_degenerate_and_overlap() -> None:
     cross = PSMHypothesis(
         0, [Wall.through(0, (-2, 2), (2, 2), O, O), Wall.through(1, (0, 1), (0, 3), O, O)]
     )
-    problems = validity_problems(cross, np.array([0.0, -1.0]))
+    problems = validity_problems(cross, np.array([0.0, -1.0]), VIS)
     assert problems == ["walls 0 and 1 cross"]
     near = PSMHypothesis(0, [Wall.through(0, (-2, 0.15), (2, 0.15), O, O)])
-    assert not is_physically_valid(near, np.zeros(2))
-    assert is_physically_valid(near, np.array([0.0, -0.2]))
+    assert not is_physically_valid(near, np.zeros(2), VIS)
+    assert is_physically_valid(near, np.array([0.0, -0.2]), VIS)
     degenerate = PSMHypothesis(0, [Wall.through(0, (1, 2), (1.005, 2), O, O)])
-    assert not is_physically_valid(degenerate, np.zeros(2))
+    assert not is_physically_valid(degenerate, np.zeros(2), VIS)
     overlap = PSMHypothesis(
         0, [Wall.through(0, (-2, 2), (1, 2), O, O), Wall.through(1, (0, 2.01), (2, 2.01), O, O)]
     )
-    assert any("overlap" in p for p in validity_problems(overlap, np.zeros(2)))
+    assert any("overlap" in p for p in validity_problems(overlap, np.zeros(2), VIS))
     unsorted = corner()
     w = unsorted.walls[0]
     t0 = w.extent[0]
     w.segments.append(WallSegment(Endpoint(t0 + 0.5, O), Endpoint(t0 + 1.0, O)))
-    assert not is_physically_valid(unsorted, np.zeros(2))
+    assert not is_physically_valid(unsorted, np.zeros(2), VIS)
 
 
 def test_validity_random_walls_agree_with_brute_force() -> None:
@@ -286,7 +288,7 @@ def test_validity_random_walls_agree_with_brute_force() -> None:
         h = PSMHypothesis(0, [Wall.through(i, pts[i, 0], pts[i, 1], O, O) for i in range(2)])
         far = np.array([50.0, 50.0])
         expected = segs_cross(pts[0, 0], pts[0, 1], pts[1, 0], pts[1, 1])
-        problems = [p for p in validity_problems(h, far) if "cross" in p]
+        problems = [p for p in validity_problems(h, far, VIS) if "cross" in p]
         assert bool(problems) == expected
         # along_line keeps endpoints on the map
         w = h.walls[0]

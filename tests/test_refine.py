@@ -11,6 +11,7 @@ from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, Wall
 from psmscene.psm.refine import ekf_update_wall, refine_hypothesis
 
 CFG = Config()
+G, FS = CFG.hypotheses, CFG.freespace
 
 
 def _noisy_feature(rng, alpha, d, t0, t1, sigma=0.01) -> VerticalPlaneFeature:
@@ -43,7 +44,7 @@ def test_ekf_converges_on_a_known_wall() -> None:
     var0 = np.trace(wall.cov)
     for _ in range(30):
         t0 = rng.uniform(-1.5, -0.5)
-        ekf_update_wall(wall, _noisy_feature(rng, alpha, d, t0, t0 + 1.5), CFG)
+        ekf_update_wall(wall, _noisy_feature(rng, alpha, d, t0, t0 + 1.5), G)
     assert abs(wall.alpha - alpha) < math.radians(0.5)
     assert abs(wall.d - d) < 0.01
     assert np.trace(wall.cov) < var0 / 50
@@ -66,7 +67,7 @@ def test_ekf_handles_the_alpha_wrap() -> None:
     )
     for _ in range(20):
         f = _noisy_feature(rng, true_alpha + 0.01, true_d, -1.0, 1.0, 0.005)
-        ekf_update_wall(wall, f, CFG)
+        ekf_update_wall(wall, f, G)
     p = point_on_line(true_alpha, true_d, np.array([-1.0, 1.0]))
     assert np.all(
         np.abs(p @ np.array([math.cos(wall.alpha), math.sin(wall.alpha)]) - wall.d) < 0.02
@@ -89,7 +90,7 @@ def test_occluding_endpoint_moves_to_the_observed_end() -> None:
     w.cov = np.diag([1e-4, 1e-3])
     h = PSMHypothesis(0, [w])
     for _ in range(10):
-        refine_hypothesis(h, feats, [0], prof, CFG)
+        refine_hypothesis(h, feats, [0], prof, G, FS)
     ends = [
         h.walls[0].point(e.t)
         for s in h.walls[0].segments
@@ -121,7 +122,7 @@ def test_occluding_endpoint_does_not_follow_the_edge_of_view() -> None:
     for x in np.arange(0.0, 3.0, 0.02):  # 2 cm a frame, like a robot at 0.3 m/s, 15 Hz
         cam = np.array([x, 0.0])
         pts, feats = observe(surfaces, cam, 0.0, n_rays=200)
-        refine_hypothesis(h, feats, [0], build_profile(pts, cam, 0.0, fov, CFG.freespace), CFG)
+        refine_hypothesis(h, feats, [0], build_profile(pts, cam, 0.0, fov, CFG.freespace), G, FS)
     occ = [
         e for s in h.walls[0].segments for e in (s.start, s.end) if e.type is EndpointType.OCCLUDING
     ]

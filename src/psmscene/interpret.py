@@ -130,7 +130,7 @@ class Interpreter:
         stride = self.cfg.grid.stride
         self.ground = GroundEstimator(self.cfg.ground, stride)
         self.pose = PoseTracker(self.cfg.pose)
-        self.filter = HypothesisFilter(self.cfg)
+        self.filter = HypothesisFilter.from_config(self.cfg)
         self.clutter = ClutterMap(self.cfg.output.clutter_voxel)
         fs = self.cfg.freespace
         self.floor = FloorMap(fs.floor_cell, fs.floor_min_count)
@@ -180,13 +180,13 @@ class Interpreter:
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
-        p.profile.floor = self.floor
         fov = p.frame.camera.horizontal_fov
         step = self.filter.step(
             p.frame.index,
             p.features.vertical,
             p.features.point_sets,
             p.profile,
+            self.floor,
             p.pose.pose.theta,
             fov,
         )

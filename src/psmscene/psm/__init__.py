@@ -1,9 +1,14 @@
-"""Planar Semantic Model hypotheses and their clutter-aware test (paper II-C, II-G, appendix).
+"""Planar Semantic Model hypotheses: generated, refined and tested on-line (paper II-C, II-E-G).
 
 * :mod:`psmscene.psm.model` -- walls, segments, typed endpoints, hypotheses, JSON, validity;
 * :mod:`psmscene.psm.visibility` -- which walls a pose sees (|M_i|_t of eq. 8);
 * :mod:`psmscene.psm.explain` -- the appendix's explanation metrics;
-* :mod:`psmscene.psm.likelihood` -- equations 4-8 and the Bayesian update.
+* :mod:`psmscene.psm.likelihood` -- equations 4-8, the Bayesian update, normalisation, pruning;
+* :mod:`psmscene.psm.freespace` -- a frame's observed free space (physical validity, II-F);
+* :mod:`psmscene.psm.floormap` -- the floor seen so far, over all frames;
+* :mod:`psmscene.psm.generate` -- wall candidates, simple hypotheses, children, repairs (II-F);
+* :mod:`psmscene.psm.refine` -- the EKF of walls and occluding endpoints (II-E);
+* :mod:`psmscene.psm.filter` -- the per-frame loop over the hypothesis set (II-E-G).
 """
 
 from psmscene.psm.explain import (
@@ -22,6 +27,7 @@ from psmscene.psm.likelihood import (
     bayes_update,
     coverage,
     likelihood,
+    normalise,
     prune,
     rms_error,
     simplicity,
@@ -57,6 +63,7 @@ __all__ = [
     "explain_prepared",
     "is_physically_valid",
     "likelihood",
+    "normalise",
     "pack_walls",
     "points_explained_by_wall",
     "prepare_features",

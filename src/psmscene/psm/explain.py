@@ -73,14 +73,13 @@ class PreparedFeatures:
 def prepare_features(
     vertical: Sequence[VerticalPlaneFeature],
     point_sets: Sequence[PointSetFeature],
-    cfg: LikelihoodConfig | None = None,
+    cfg: LikelihoodConfig,
     capped: np.ndarray | None = None,
 ) -> PreparedFeatures:
     """Arrays of a frame's features; each point set keeps at most cfg.point_set_sample points
     (evenly spaced indices, deterministic). ``capped`` (V,) marks vertical planes whose top
     the camera sees well below the top of its view: they are not floor-to-ceiling walls, so
     no wall explains them (they stay clutter)."""
-    cfg = cfg or LikelihoodConfig()
     nv = len(vertical)
     v_alpha = np.array([v.alpha for v in vertical], dtype=np.float64)
     v_d = np.array([v.d for v in vertical], dtype=np.float64)
@@ -260,16 +259,13 @@ def _bounds_ok(lo: np.ndarray, hi: np.ndarray, wa: WallArrays, tol: float) -> np
     return (wa.open0 | (lo >= wa.t0 - tol)) & (wa.open1 | (hi <= wa.t1 + tol))
 
 
-def explain_prepared(
-    h: PSMHypothesis | WallArrays, pf: PreparedFeatures, cfg: LikelihoodConfig | None = None
-) -> Explanation:
-    """The appendix's explanation of ``pf`` by ``h`` (see the module docstring)."""
-    cfg = cfg or LikelihoodConfig()
-    wa = h if isinstance(h, WallArrays) else pack_walls(h)
-    nv, nc, nw = pf.n_v, pf.n_c, wa.n_walls
+def _explain_vertical(
+    pf: PreparedFeatures, wa: WallArrays, cfg: LikelihoodConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertical-plane features (appendix, first paragraph): explained, error, match."""
+    nv, nw = pf.n_v, wa.n_walls
     eps = cfg.epsilon
     cap = cfg.ablation_max_error
-    # -------------------------------------------------------------- vertical planes
     v_explained = np.zeros(nv, dtype=bool)
     v_error = np.full(nv, np.inf)
     v_match = np.full(nv, -1, dtype=np.int64)
@@ -298,8 +294,16 @@ def explain_prepared(
     elif nv and not cfg.use_clutter:
         v_error[:] = cap
         v_explained[:] = True
-    v_wall = np.where(v_explained, v_match, -1)
-    # -------------------------------------------------------------- point sets
+    return v_explained, v_error, v_match
+
+
+def _explain_point_sets(
+    pf: PreparedFeatures, wa: WallArrays, cfg: LikelihoodConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Point-set features (appendix, second paragraph): explained, error, match, fraction."""
+    nc, nw = pf.n_c, wa.n_walls
+    eps = cfg.epsilon
+    cap = cfg.ablation_max_error
     c_explained = np.zeros(nc, dtype=bool)
     c_error = np.full(nc, np.inf)
     c_match = np.full(nc, -1, dtype=np.int64)
@@ -335,15 +339,24 @@ def explain_prepared(
         c_error[:] = cap
         c_explained[:] = True
         c_fraction[:] = np.nan
-    c_wall = np.where(c_explained, c_match, -1)
+    return c_explained, c_error, c_match, c_fraction
+
+
+def explain_prepared(
+    h: PSMHypothesis | WallArrays, pf: PreparedFeatures, cfg: LikelihoodConfig
+) -> Explanation:
+    """The appendix's explanation of ``pf`` by ``h`` (see the module docstring)."""
+    wa = h if isinstance(h, WallArrays) else pack_walls(h)
+    v_explained, v_error, v_match = _explain_vertical(pf, wa, cfg)
+    c_explained, c_error, c_match, c_fraction = _explain_point_sets(pf, wa, cfg)
     return Explanation(
         v_explained,
         v_error,
-        v_wall,
+        np.where(v_explained, v_match, -1),
         v_match,
         c_explained,
         c_error,
-        c_wall,
+        np.where(c_explained, c_match, -1),
         c_match,
         c_fraction,
         cfg.use_clutter,
@@ -354,16 +367,15 @@ def explain(
     h: PSMHypothesis,
     vertical: Sequence[VerticalPlaneFeature],
     point_sets: Sequence[PointSetFeature],
-    cfg: LikelihoodConfig | None = None,
+    cfg: LikelihoodConfig,
 ) -> Explanation:
     """Explain one frame's features by ``h`` (appendix). For many hypotheses, call
     :func:`prepare_features` once and :func:`explain_prepared` per hypothesis."""
-    cfg = cfg or LikelihoodConfig()
     return explain_prepared(h, prepare_features(vertical, point_sets, cfg), cfg)
 
 
 def points_explained_by_wall(
-    h: PSMHypothesis | WallArrays, points_xy: np.ndarray, cfg: LikelihoodConfig | None = None
+    h: PSMHypothesis | WallArrays, points_xy: np.ndarray, cfg: LikelihoodConfig
 ) -> np.ndarray:
     """(N,) int64: id of the wall that explains each map point, -1 for none.
 
@@ -372,7 +384,6 @@ def points_explained_by_wall(
     unbounded: the same rules as the features); the nearest such wall wins. Accepts (N, 2)
     or (N, 3) points (z is ignored).
     """
-    cfg = cfg or LikelihoodConfig()
     wa = h if isinstance(h, WallArrays) else pack_walls(h)
     pts = np.asarray(points_xy)[..., :2].reshape(-1, 2).astype(np.float64, copy=False)
     out = np.full(len(pts), -1, dtype=np.int64)

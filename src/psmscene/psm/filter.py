@@ -17,9 +17,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from psmscene.config import Config
+from psmscene.config import (
+    Config,
+    FreeSpaceConfig,
+    HypothesisConfig,
+    LikelihoodConfig,
+    VisibilityConfig,
+)
 from psmscene.frames import PointSetFeature, VerticalPlaneFeature
-from psmscene.psm.explain import prepare_features
+from psmscene.psm.explain import PreparedFeatures, prepare_features
+from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
 from psmscene.psm.generate import (
     IdSource,
@@ -28,10 +35,10 @@ from psmscene.psm.generate import (
     simple_hypotheses,
     wall_candidates,
 )
-from psmscene.psm.likelihood import LikelihoodTerms, bayes_update, likelihood
+from psmscene.psm.likelihood import LikelihoodTerms, bayes_update, likelihood, normalise, prune
 from psmscene.psm.model import PSMHypothesis
 from psmscene.psm.refine import refine_hypothesis
-from psmscene.psm.visibility import visible_walls
+from psmscene.psm.visibility import VisibleWalls, visible_walls
 
 
 @dataclass(slots=True)
@@ -47,6 +54,34 @@ class FilterStep:
     visible: list[int] = field(default_factory=list)  # MAP walls visible in this frame
 
 
+@dataclass(frozen=True, slots=True)
+class FilterParams:
+    """The config sections the filter reads (II-E-G), taken from a Config in one place."""
+
+    hypotheses: HypothesisConfig
+    visibility: VisibilityConfig
+    freespace: FreeSpaceConfig
+    likelihood: LikelihoodConfig
+    max_height: float  # FeatureConfig.max_height: the map's height cap (capped planes)
+
+    @staticmethod
+    def from_config(cfg: Config) -> FilterParams:
+        """The filter's sections of ``cfg``."""
+        return FilterParams(
+            cfg.hypotheses, cfg.visibility, cfg.freespace, cfg.likelihood, cfg.features.max_height
+        )
+
+
+@dataclass(slots=True)
+class _Scores:
+    """The test of one frame (II-G): its prepared features and each hypothesis' terms."""
+
+    prepared: PreparedFeatures
+    capped: np.ndarray  # (V,) bool: planes the camera sees above (no wall explains them)
+    has_evidence: bool  # the frame has features
+    by_id: dict[int, tuple[LikelihoodTerms, list[int]]]  # id -> (terms, visible wall ids)
+
+
 def _empty_hypothesis(ids: IdSource, frame_index: int) -> PSMHypothesis:
     return PSMHypothesis(ids.hypothesis(), [], 0.0, None, frame_index)
 
@@ -54,17 +89,24 @@ def _empty_hypothesis(ids: IdSource, frame_index: int) -> PSMHypothesis:
 class HypothesisFilter:
     """The recursive Bayesian filter over PSM hypotheses (paper II-G)."""
 
-    def __init__(self, cfg: Config) -> None:
-        self.cfg = cfg
+    def __init__(self, params: FilterParams) -> None:
+        self.params = params
         self.ids = IdSource()
         self.hypotheses: list[PSMHypothesis] = []
         self.last_generation = -(10**9)
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
         self._wanted = False  # the last frame asked for generation (a long feature unexplained)
 
+    @classmethod
+    def from_config(cls, cfg: Config) -> HypothesisFilter:
+        """A filter with the sections of ``cfg`` it reads (:meth:`FilterParams.from_config`)."""
+        return cls(FilterParams.from_config(cfg))
+
     # ------------------------------------------------------------------ helpers
-    def _visible(self, h: PSMHypothesis, camera_xy: np.ndarray, heading: float, fov: float):
-        v = self.cfg.visibility
+    def _visible(
+        self, h: PSMHypothesis, camera_xy: np.ndarray, heading: float, fov: float
+    ) -> VisibleWalls:
+        v = self.params.visibility
         return visible_walls(h, camera_xy, heading, fov, v.max_range, v.n_rays)
 
     def _dedupe(self) -> None:
@@ -82,28 +124,166 @@ class HypothesisFilter:
         self.hypotheses = list(best.values())
 
     def _normalise(self) -> None:
+        """Posteriors of the set normalised (:func:`psmscene.psm.likelihood.normalise`)."""
         if not self.hypotheses:
             return
-        lp = np.array([h.log_posterior for h in self.hypotheses])
-        finite = np.isfinite(lp)
-        if not finite.any():
-            lp[:] = 0.0
-        top = float(lp[finite].max()) if finite.any() else 0.0
-        norm = top + math.log(float(np.exp(lp[finite] - top).sum())) if finite.any() else 0.0
+        lp = normalise(np.array([h.log_posterior for h in self.hypotheses]))
         for h, v in zip(self.hypotheses, lp, strict=True):
-            h.log_posterior = float(v - norm)
+            h.log_posterior = float(v)
 
-    def _prune_and_cap(self) -> None:
-        g = self.cfg.hypotheses
-        self.hypotheses = [h for h in self.hypotheses if math.isfinite(h.log_posterior)]
-        if not self.hypotheses:
-            return
-        self.hypotheses.sort(key=lambda h: -h.log_posterior)
-        top = self.hypotheses[0].log_posterior
-        floor = top + math.log(g.prune_ratio)
-        self.hypotheses = [h for h in self.hypotheses if h.log_posterior >= floor]
-        del self.hypotheses[g.max_hypotheses :]
+    # ------------------------------------------------------------------ the phases
+    def _refine(self, vertical: list[VerticalPlaneFeature], profile: FreeSpaceProfile) -> None:
+        """II-E: refine every hypothesis with the frame's vertical-plane features (association
+        gates which walls a feature can update: walls out of view get none)."""
+        p = self.params
+        for h in self.hypotheses:
+            refine_hypothesis(h, vertical, h.wall_ids(), profile, p.hypotheses, p.freespace)
+
+    def _repair(self, profile: FreeSpaceProfile, floor: FloorMap | None, frame_index: int) -> int:
+        """Physical validity (II-F): hypotheses that hide what the camera observed are
+        replaced by their repaired child. Returns the number repaired."""
+        p = self.params
+        repaired = 0
+        survivors: list[PSMHypothesis] = []
+        for h in self.hypotheses:
+            child = repair_violations(
+                h, profile, floor, self.ids, frame_index, p.hypotheses, p.freespace
+            )
+            if child is None:
+                survivors.append(h)
+            else:
+                repaired += 1
+                survivors.append(child)
+        self.hypotheses = survivors
+        return repaired
+
+    def _generate(
+        self,
+        frame_index: int,
+        vertical: list[VerticalPlaneFeature],
+        profile: FreeSpaceProfile,
+        floor: FloorMap | None,
+    ) -> int:
+        """II-F: simple hypotheses when the set has no walls, else children of the most
+        probable hypotheses, every ``children_every`` frames or when the last frame wanted
+        them. Returns the number added."""
+        p = self.params
+        g = p.hypotheses
+        candidates = wall_candidates(vertical, g, p.max_height)
+        need = not self.hypotheses or all(not h.walls for h in self.hypotheses)
+        due = frame_index - self.last_generation >= g.children_every
+        wanted = self._wanted and frame_index - self.last_generation >= g.need_cooldown
+        if not (candidates and (need or due or wanted)):
+            return 0
+        simple = simple_hypotheses(
+            candidates, profile, floor, self.ids, frame_index, g, p.freespace, p.visibility
+        )
+        if need:
+            self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
+            generated = len(simple)
+        else:
+            parents = sorted(self.hypotheses, key=lambda h: -h.log_posterior)[: g.max_parents]
+            children: list[PSMHypothesis] = []
+            for parent in parents:
+                for s in simple:
+                    c = combine(
+                        parent,
+                        s,
+                        profile,
+                        floor,
+                        self.ids,
+                        frame_index,
+                        g,
+                        p.freespace,
+                        p.visibility,
+                    )
+                    if c is not None:
+                        children.append(c)
+            self.hypotheses.extend(children)
+            generated = len(children)
+        self.last_generation = frame_index
+        self._dedupe()
         self._normalise()
+        return generated
+
+    def _score(
+        self,
+        vertical: list[VerticalPlaneFeature],
+        point_sets: list[PointSetFeature],
+        cam: np.ndarray,
+        heading: float,
+        fov: float,
+    ) -> _Scores:
+        """II-G: the likelihood of every hypothesis and the recursive Bayesian update."""
+        p = self.params
+        g = p.hypotheses
+        capped = np.array(
+            [g.physical_priors and f.is_capped(g.cap_margin, p.max_height) for f in vertical],
+            dtype=bool,
+        )
+        prepared = prepare_features(vertical, point_sets, p.likelihood, capped)
+        has_evidence = bool(vertical or point_sets)
+        terms: list[LikelihoodTerms] = []
+        by_id: dict[int, tuple[LikelihoodTerms, list[int]]] = {}
+        if self.hypotheses and has_evidence:
+            for h in self.hypotheses:
+                vis = self._visible(h, cam, heading, fov)
+                terms.append(likelihood(h, prepared, vis.count, p.likelihood))
+                by_id[h.id] = (terms[-1], vis.wall_ids)
+            prior = np.array([h.log_posterior for h in self.hypotheses])
+            update = bayes_update(prior, np.array([t.value for t in terms]))
+            for h, lp in zip(self.hypotheses, update.log_posterior, strict=True):
+                h.log_posterior = float(lp)
+        return _Scores(prepared, capped, has_evidence, by_id)
+
+    def _prune(self) -> None:
+        """Merge duplicates, drop the improbable (:func:`psmscene.psm.likelihood.prune`),
+        keep the ``max_hypotheses`` most probable (MAP first) and renormalise."""
+        g = self.params.hypotheses
+        self._dedupe()
+        keep = prune(np.array([h.log_posterior for h in self.hypotheses]), g.prune_ratio)
+        kept = [h for h, k in zip(self.hypotheses, keep, strict=True) if k]
+        kept.sort(key=lambda h: -h.log_posterior)  # stable: ties keep their order
+        self.hypotheses = kept[: g.max_hypotheses]
+        self._normalise()
+
+    def _select(
+        self,
+        frame_index: int,
+        vertical: list[VerticalPlaneFeature],
+        scores: _Scores,
+        cam: np.ndarray,
+        heading: float,
+        fov: float,
+    ) -> tuple[LikelihoodTerms | None, list[int]]:
+        """The MAP hypothesis, its terms and visible walls; and whether the next frame should
+        generate at once (II-F, "whenever needed": the MAP leaves a long vertical-plane
+        feature that could be a wall unexplained)."""
+        g = self.params.hypotheses
+        self.map = (
+            self.hypotheses[0] if self.hypotheses else _empty_hypothesis(self.ids, frame_index)
+        )
+        known = scores.by_id.get(self.map.id)
+        if known is not None:
+            map_terms, visible_ids = known
+        else:
+            vis = self._visible(self.map, cam, heading, fov)
+            visible_ids = vis.wall_ids
+            map_terms = (
+                likelihood(self.map, scores.prepared, vis.count, self.params.likelihood)
+                if scores.has_evidence
+                else None
+            )
+        self._wanted = bool(
+            map_terms is not None
+            and any(
+                f.length >= g.need_feature_length and not cap and not ok
+                for f, cap, ok in zip(
+                    vertical, scores.capped, map_terms.explanation.v_explained, strict=True
+                )
+            )
+        )
+        return map_terms, visible_ids
 
     # ------------------------------------------------------------------ one frame
     def step(
@@ -112,103 +292,19 @@ class HypothesisFilter:
         vertical: list[VerticalPlaneFeature],
         point_sets: list[PointSetFeature],
         profile: FreeSpaceProfile,
+        floor: FloorMap | None,
         heading: float,
         fov: float,
     ) -> FilterStep:
-        """Refine, repair, generate and test the hypotheses with one frame's features."""
-        cfg = self.cfg
-        g = cfg.hypotheses
+        """Refine, repair, generate, test, prune and select with one frame's features (II-E-G).
+        ``floor`` is the floor seen so far (all frames), None to not use it."""
         cam = profile.origin
-        generated = repaired = 0
-
-        # II-E: refinement of every hypothesis with the frame's vertical-plane features
-        # (association gates which walls a feature can update: walls out of view get none)
-        for h in self.hypotheses:
-            refine_hypothesis(h, vertical, h.wall_ids(), profile, cfg)
-
-        # physical validity: repair hypotheses that hide what the camera observed
-        survivors: list[PSMHypothesis] = []
-        for h in self.hypotheses:
-            child = repair_violations(h, profile, self.ids, frame_index, cfg)
-            if child is None:
-                survivors.append(h)
-            else:
-                repaired += 1
-                survivors.append(child)
-        self.hypotheses = survivors
-
-        # II-F: generation
-        candidates = wall_candidates(vertical, cfg)
-        need = not self.hypotheses or all(not h.walls for h in self.hypotheses)
-        due = frame_index - self.last_generation >= g.children_every
-        wanted = self._wanted and frame_index - self.last_generation >= g.need_cooldown
-        if candidates and (need or due or wanted):
-            simple = simple_hypotheses(candidates, profile, self.ids, frame_index, cfg)
-            if need:
-                self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
-                generated += len(simple)
-            else:
-                parents = sorted(self.hypotheses, key=lambda h: -h.log_posterior)[: g.max_parents]
-                children: list[PSMHypothesis] = []
-                for p in parents:
-                    for s in simple:
-                        c = combine(p, s, profile, self.ids, frame_index, cfg)
-                        if c is not None:
-                            children.append(c)
-                self.hypotheses.extend(children)
-                generated += len(children)
-            self.last_generation = frame_index
-            self._dedupe()
-            self._normalise()
-
-        # II-G: test
-        capped = np.array(
-            [
-                g.physical_priors and f.is_capped(g.cap_margin, cfg.features.max_height)
-                for f in vertical
-            ],
-            dtype=bool,
-        )
-        prepared = prepare_features(vertical, point_sets, cfg.likelihood, capped)
-        has_evidence = bool(vertical or point_sets)
-        terms: list[LikelihoodTerms] = []
-        by_id: dict[int, tuple[LikelihoodTerms, list[int]]] = {}
-        if self.hypotheses and has_evidence:
-            for h in self.hypotheses:
-                vis = self._visible(h, cam, heading, fov)
-                terms.append(likelihood(h, prepared, vis.count, cfg.likelihood))
-                by_id[h.id] = (terms[-1], vis.wall_ids)
-            prior = np.array([h.log_posterior for h in self.hypotheses])
-            update = bayes_update(prior, np.array([t.value for t in terms]))
-            for h, lp in zip(self.hypotheses, update.log_posterior, strict=True):
-                h.log_posterior = float(lp)
-        self._dedupe()
-        self._prune_and_cap()
-
-        if self.hypotheses:
-            self.map = self.hypotheses[0]
-        else:
-            self.map = _empty_hypothesis(self.ids, frame_index)
-        known = by_id.get(self.map.id)
-        if known is not None:
-            map_terms, visible_ids = known
-        else:
-            vis = self._visible(self.map, cam, heading, fov)
-            visible_ids = vis.wall_ids
-            map_terms = (
-                likelihood(self.map, prepared, vis.count, cfg.likelihood) if has_evidence else None
-            )
-        # generation is wanted at once (II-F, "whenever needed") when the MAP leaves a long
-        # vertical-plane feature that could be a wall unexplained
-        self._wanted = bool(
-            map_terms is not None
-            and any(
-                f.length >= g.need_feature_length and not cap and not ok
-                for f, cap, ok in zip(
-                    vertical, capped, map_terms.explanation.v_explained, strict=True
-                )
-            )
-        )
+        self._refine(vertical, profile)
+        repaired = self._repair(profile, floor, frame_index)
+        generated = self._generate(frame_index, vertical, profile, floor)
+        scores = self._score(vertical, point_sets, cam, heading, fov)
+        self._prune()
+        map_terms, visible_ids = self._select(frame_index, vertical, scores, cam, heading, fov)
         posterior = math.exp(self.map.log_posterior) if self.hypotheses else 0.0
         return FilterStep(
             self.map, map_terms, posterior, len(self.hypotheses), generated, repaired, visible_ids

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from psmscene.config import FreeSpaceConfig
-from psmscene.psm.floormap import FloorMap
 
 
 @dataclass(slots=True)
@@ -34,7 +33,6 @@ class FreeSpaceProfile:
     range_step: float  # metres per range bin
     beyond: np.ndarray  # (A, K + 1) int32: points of bin a at range >= k * range_step
     total: np.ndarray  # (A,) int32: points per azimuth bin
-    floor: FloorMap | None = None  # the floor seen so far (all frames), if kept
 
     @property
     def n_bins(self) -> int:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from psmscene.config import Config
+from psmscene.config import FreeSpaceConfig, HypothesisConfig, VisibilityConfig
 from psmscene.frames import VerticalPlaneFeature
 from psmscene.geometry import (
     along_line,
@@ -34,6 +34,7 @@ from psmscene.geometry import (
     point_on_line,
     signed_distance,
 )
+from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment, violated_intervals
 from psmscene.psm.model import (
     Endpoint,
@@ -47,7 +48,8 @@ from psmscene.psm.model import (
 
 @dataclass
 class IdSource:
-    """Fresh ids for hypotheses and walls (unique over a run)."""
+    """Fresh ids for hypotheses and walls: monotone and unbounded, so unique over a run
+    (corner partners and duplicate signatures key on wall ids; they never recycle)."""
 
     next_hypothesis: int = 0
     next_wall: int = 0
@@ -57,8 +59,8 @@ class IdSource:
         return self.next_hypothesis - 1
 
     def wall(self) -> int:
-        self.next_wall = (self.next_wall + 1) % 65000
-        return (self.next_wall - 1) % 65000
+        self.next_wall += 1
+        return self.next_wall - 1
 
 
 @dataclass(slots=True)
@@ -89,9 +91,11 @@ def _fit_line(points: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
     return normalize_line(alpha, float(n @ c))
 
 
-def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[WallCandidate]:
-    """Group the frame's vertical-plane features into lines (longest first)."""
-    g = cfg.hypotheses
+def wall_candidates(
+    features: list[VerticalPlaneFeature], g: HypothesisConfig, max_height: float
+) -> list[WallCandidate]:
+    """Group the frame's vertical-plane features into lines (longest first). ``max_height``
+    is the map's height cap (FeatureConfig.max_height) that tells a capped plane."""
     order = sorted(range(len(features)), key=lambda i: -features[i].length)
     cands: list[WallCandidate] = []
     ends: list[list[np.ndarray]] = []
@@ -99,7 +103,7 @@ def wall_candidates(features: list[VerticalPlaneFeature], cfg: Config) -> list[W
         f = features[i]
         if f.length < g.min_candidate_length:
             continue
-        if g.physical_priors and f.is_capped(g.cap_margin, cfg.features.max_height):
+        if g.physical_priors and f.is_capped(g.cap_margin, max_height):
             continue  # the camera sees above it: not a floor-to-ceiling wall
         for k, c in enumerate(cands):
             if angle_difference(c.alpha, f.alpha) > g.candidate_angle:
@@ -131,14 +135,13 @@ def end_types(
     t_ends: np.ndarray,
     outwards: np.ndarray,
     profile: FreeSpaceProfile,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> list[EndpointType]:
     """Types of wall ends seen in this frame (vectorised over ends and probes): an end is
     *occluding* if the camera sees past it -- points observed behind the wall's line just
     beyond the end, at most of the probes in view that have observations -- else
     *indefinite* (out of view, hidden by something nearer, or nothing observed there)."""
-    g = cfg.hypotheses
-    fs = cfg.freespace
     t_ends = np.asarray(t_ends, dtype=np.float64).reshape(-1)
     if t_ends.size == 0:
         return []
@@ -160,19 +163,28 @@ def end_types(
 
 
 def end_type(
-    alpha: float, d: float, t_end: float, outward: float, profile: FreeSpaceProfile, cfg: Config
+    alpha: float,
+    d: float,
+    t_end: float,
+    outward: float,
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> EndpointType:
     """The type of one wall end (see :func:`end_types`)."""
-    return end_types(alpha, d, np.array([t_end]), np.array([outward]), profile, cfg)[0]
+    return end_types(alpha, d, np.array([t_end]), np.array([outward]), profile, g, fs)[0]
 
 
 def wall_from_candidate(
-    c: WallCandidate, wall_id: int, profile: FreeSpaceProfile, cfg: Config
+    c: WallCandidate,
+    wall_id: int,
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> Wall:
     """A one-segment wall over the candidate's extent, ends typed from the free space."""
-    g = cfg.hypotheses
-    start = Endpoint(c.t0, end_type(c.alpha, c.d, c.t0, -1.0, profile, cfg))
-    end = Endpoint(c.t1, end_type(c.alpha, c.d, c.t1, +1.0, profile, cfg))
+    start = Endpoint(c.t0, end_type(c.alpha, c.d, c.t0, -1.0, profile, g, fs))
+    end = Endpoint(c.t1, end_type(c.alpha, c.d, c.t1, +1.0, profile, g, fs))
     for e in (start, end):
         if e.type is EndpointType.OCCLUDING:
             e.var = g.endpoint_var
@@ -180,10 +192,9 @@ def wall_from_candidate(
     return Wall(wall_id, c.alpha, c.d, cov, [WallSegment(start, end)])
 
 
-def _corner(a: Wall, b: Wall, cfg: Config) -> tuple[float, float, int, int] | None:
+def _corner(a: Wall, b: Wall, g: HypothesisConfig) -> tuple[float, float, int, int] | None:
     """Where walls a and b could meet at a dihedral corner: (t on a, t on b, end of a, end of b)
     with end 0 = start, 1 = end of the wall's extent; None if not plausible."""
-    g = cfg.hypotheses
     if angle_difference(a.alpha, b.alpha) < g.min_corner_angle:
         return None
     x = intersect_lines(a.alpha, a.d, b.alpha, b.d)
@@ -218,17 +229,15 @@ def _set_end(w: Wall, which: int, t: float, etype: EndpointType, partner: int | 
     w.segments = keep
 
 
-def join_at_corner(a: Wall, b: Wall, cfg: Config) -> bool:
+def join_at_corner(a: Wall, b: Wall, g: HypothesisConfig) -> bool:
     """Extend or trim walls a and b to meet at a dihedral endpoint, if plausible."""
-    corner = _corner(a, b, cfg)
+    corner = _corner(a, b, g)
     if corner is None:
         return False
     ta, tb, ea, eb = corner
     _set_end(a, ea, ta, EndpointType.DIHEDRAL, b.id)
     _set_end(b, eb, tb, EndpointType.DIHEDRAL, a.id)
-    return all(
-        s.end.t - s.start.t > cfg.hypotheses.min_wall_length for s in a.segments + b.segments
-    )
+    return all(s.end.t - s.start.t > g.min_wall_length for s in a.segments + b.segments)
 
 
 def _has_dihedral(w: Wall, which: int) -> bool:
@@ -237,16 +246,16 @@ def _has_dihedral(w: Wall, which: int) -> bool:
     return e.type is EndpointType.DIHEDRAL
 
 
-def connect_corners(h: PSMHypothesis, cfg: Config) -> None:
+def connect_corners(h: PSMHypothesis, g: HypothesisConfig) -> None:
     """Join every pair of walls of ``h`` whose free ends meet plausibly at a corner."""
     for a, b in itertools.combinations(h.walls, 2):
-        corner = _corner(a, b, cfg)
+        corner = _corner(a, b, g)
         if corner is None:
             continue
         _, _, ea, eb = corner
         if _has_dihedral(a, ea) or _has_dihedral(b, eb):
             continue
-        join_at_corner(a, b, cfg)
+        join_at_corner(a, b, g)
 
 
 def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
@@ -265,34 +274,36 @@ def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
 
 def is_short_and_bounded(
     w: Wall,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
     others: list[Wall] | None = None,
     profile: FreeSpaceProfile | None = None,
+    floor: FloorMap | None = None,
 ) -> bool:
     """A wall whose extent is shorter than ``min_bounded_wall_length`` and cannot grow to it:
     a pillar or furniture face, not a wall. An end cannot move when it is dihedral or
     occluding, when it abuts another wall (it cannot go on through it), or -- given this
     frame's ``profile`` -- when the camera sees through the line where the wall would have to
-    continue to reach that length."""
+    continue to reach that length, or (given the ``floor`` seen so far) when floor was seen on
+    both sides of that line."""
     if not w.segments:
         return True
     first, last = w.segments[0].start, w.segments[-1].end
-    need = cfg.hypotheses.min_bounded_wall_length
+    need = g.min_bounded_wall_length
     length = last.t - first.t
     if length >= need:
         return False
-    tol = cfg.hypotheses.abut_tolerance
+    tol = g.abut_tolerance
     for e, outward in ((first, -1.0), (last, 1.0)):
         if e.type is not EndpointType.INDEFINITE or _abuts(w, e.t, others or [], tol):
             continue
         if profile is not None:
             lo, hi = sorted((e.t, e.t + outward * (need - length)))
-            rays = rays_through_segment(profile, w.alpha, w.d, lo, hi, cfg.freespace)
+            rays = rays_through_segment(profile, w.alpha, w.d, lo, hi, fs)
             if rays.violated.any():
                 continue  # the space it would need is seen to be free now
-            fs = cfg.freespace
             lo, hi = sorted((e.t + outward * fs.floor_end_gap, e.t + outward * (need - length)))
-            if profile.floor is not None and profile.floor.open_across(
+            if floor is not None and floor.open_across(
                 w.alpha, w.d, lo, hi, fs.floor_offset, fs.floor_min_share
             ):
                 continue  # ... or floor was seen on both sides of it before
@@ -300,11 +311,10 @@ def is_short_and_bounded(
     return True
 
 
-def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[int]:
+def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, g: HypothesisConfig) -> list[int]:
     """Ids of walls standing close in front of a parallel wall of ``h`` (as seen from the
     camera) over an overlapping stretch: two walls that near, one behind the other, are not
     architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe)."""
-    g = cfg.hypotheses
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
     for a, b in itertools.combinations(h.walls, 2):
@@ -346,21 +356,28 @@ def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, cfg: Config) -> list[
     return out
 
 
-def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> bool:
+def is_consistent(
+    h: PSMHypothesis,
+    profile: FreeSpaceProfile,
+    floor: FloorMap | None,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+    vis: VisibilityConfig,
+) -> bool:
     """Physically possible (model.validity_problems), no short bounded walls, and hiding
     nothing the camera observed."""
-    if validity_problems(h, profile.origin, cfg.visibility):
+    if validity_problems(h, profile.origin, vis):
         return False
-    if not cfg.hypotheses.physical_priors:
+    if not g.physical_priors:
         return True
-    if any(is_short_and_bounded(w, cfg, h.walls, profile) for w in h.walls):
+    if any(is_short_and_bounded(w, g, fs, h.walls, profile, floor) for w in h.walls):
         return False
-    if stacked_walls(h, profile.origin, cfg):
+    if stacked_walls(h, profile.origin, g):
         return False
     for w in h.walls:
         for s in w.segments:
-            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
-            if violated_intervals(rays, cfg.freespace):
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, fs)
+            if violated_intervals(rays, fs):
                 return False
     return True
 
@@ -368,14 +385,16 @@ def is_consistent(h: PSMHypothesis, profile: FreeSpaceProfile, cfg: Config) -> b
 def simple_hypotheses(
     candidates: list[WallCandidate],
     profile: FreeSpaceProfile,
+    floor: FloorMap | None,
     ids: IdSource,
     frame_index: int,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+    vis: VisibilityConfig,
 ) -> list[PSMHypothesis]:
     """The simple hypotheses of a frame (paper II-F): one wall, two parallel walls, or two
     or three walls joined at dihedral endpoints; only the physically consistent ones."""
-    g = cfg.hypotheses
-    walls = [wall_from_candidate(c, ids.wall(), profile, cfg) for c in candidates]
+    walls = [wall_from_candidate(c, ids.wall(), profile, g, fs) for c in candidates]
     sets: list[list[Wall]] = [[w.copy()] for w in walls]
     cam = profile.origin
     n = len(walls)
@@ -389,24 +408,24 @@ def simple_hypotheses(
                 sets.append([a.copy(), b.copy()])
             continue
         ac, bc = a.copy(), b.copy()
-        if join_at_corner(ac, bc, cfg):
+        if join_at_corner(ac, bc, g):
             sets.append([ac, bc])
     for i, j, k in itertools.permutations(range(n), 3):
         if i > k:  # a chain and its reverse are the same hypothesis
             continue
         a, b, c = walls[i].copy(), walls[j].copy(), walls[k].copy()
-        ab = _corner(a, b, cfg)
-        bc = _corner(b, c, cfg)
+        ab = _corner(a, b, g)
+        bc = _corner(b, c, g)
         if ab is None or bc is None or ab[3] == bc[2]:
             continue  # the middle wall must meet its neighbours at opposite ends
-        if join_at_corner(a, b, cfg) and join_at_corner(b, c, cfg):
+        if join_at_corner(a, b, g) and join_at_corner(b, c, g):
             sets.append([a, b, c])
     out: list[PSMHypothesis] = []
     seen: set[tuple] = set()
     for ws in sets:
         h = PSMHypothesis(ids.hypothesis(), ws, 0.0, None, frame_index)
         sig = h.signature()
-        if sig in seen or not is_consistent(h, profile, cfg):
+        if sig in seen or not is_consistent(h, profile, floor, g, fs, vis):
             continue
         seen.add(sig)
         out.append(h)
@@ -415,9 +434,8 @@ def simple_hypotheses(
     return out
 
 
-def _similar(w: Wall, other: Wall, cfg: Config) -> bool:
+def _similar(w: Wall, other: Wall, g: HypothesisConfig) -> bool:
     """Two walls on (nearly) the same line near w's extent."""
-    g = cfg.hypotheses
     if angle_difference(w.alpha, other.alpha) > g.candidate_angle:
         return False
     lo, hi = w.extent
@@ -429,13 +447,16 @@ def combine(
     parent: PSMHypothesis,
     simple: PSMHypothesis,
     profile: FreeSpaceProfile,
+    floor: FloorMap | None,
     ids: IdSource,
     frame_index: int,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+    vis: VisibilityConfig,
 ) -> PSMHypothesis | None:
     """A child of ``parent`` with the walls of ``simple`` that it lacks (paper II-F), joined
     to its walls at dihedral endpoints; None if nothing new or not consistent."""
-    new_walls = [w for w in simple.walls if not any(_similar(w, pw, cfg) for pw in parent.walls)]
+    new_walls = [w for w in simple.walls if not any(_similar(w, pw, g) for pw in parent.walls)]
     if not new_walls:
         return None
     child = parent.copy()
@@ -451,15 +472,21 @@ def combine(
                 if e.type is EndpointType.DIHEDRAL and e.partner not in added:
                     e.type, e.partner = EndpointType.INDEFINITE, None
         child.walls.append(nw)
-    connect_corners(child, cfg)
+    connect_corners(child, g)
     child.update_dihedral_endpoints()
-    if not is_consistent(child, profile, cfg):
+    if not is_consistent(child, profile, floor, g, fs, vis):
         return None
     return child
 
 
 def repair_violations(
-    h: PSMHypothesis, profile: FreeSpaceProfile, ids: IdSource, frame_index: int, cfg: Config
+    h: PSMHypothesis,
+    profile: FreeSpaceProfile,
+    floor: FloorMap | None,
+    ids: IdSource,
+    frame_index: int,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> PSMHypothesis | None:
     """If the camera sees through walls of ``h`` (or a wall turned out short and bounded),
     the repaired child; else None.
@@ -469,7 +496,6 @@ def repair_violations(
     ``max_violated_share`` of the rays that cross the segment, the segment is removed (a
     wall without segments is removed). Dihedral partners of removed ends become occluding.
     """
-    g = cfg.hypotheses
     if not g.physical_priors:
         return None
     changed = False
@@ -477,8 +503,8 @@ def repair_violations(
     for w in child.walls:
         new_segments: list[WallSegment] = []
         for s in w.segments:
-            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, cfg.freespace)
-            intervals = violated_intervals(rays, cfg.freespace)
+            rays = rays_through_segment(profile, w.alpha, w.d, s.start.t, s.end.t, fs)
+            intervals = violated_intervals(rays, fs)
             if not intervals:
                 new_segments.append(s)
                 continue
@@ -508,9 +534,11 @@ def repair_violations(
                 pieces = next_pieces
             new_segments.extend(pieces)
         w.segments = new_segments
-    stacked = set(stacked_walls(child, profile.origin, cfg))
+    stacked = set(stacked_walls(child, profile.origin, g))
     for w in child.walls:
-        if w.segments and (is_short_and_bounded(w, cfg, child.walls, profile) or w.id in stacked):
+        if w.segments and (
+            is_short_and_bounded(w, g, fs, child.walls, profile, floor) or w.id in stacked
+        ):
             w.segments = []
             changed = True
     if not changed:

@@ -44,11 +44,10 @@ class _HasFeatures(Protocol):
     point_sets: list[PointSetFeature]
 
 
-def coverage(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
+def coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
     """p_c, eq. 5, with a missing feature kind dropped and the weights renormalised.
 
     The paper has w_v + w_c = 1; other weights are used as given (no normalisation)."""
-    cfg = cfg or LikelihoodConfig()
     if not expl.use_clutter:
         return 1.0  # the ablation: every feature is explained (exactly 1, no rounding)
     nv, nc = expl.n_v, expl.n_c
@@ -61,9 +60,8 @@ def coverage(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
     return 1.0
 
 
-def rms_error(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
+def rms_error(expl: Explanation, cfg: LikelihoodConfig) -> float:
     """error(F_t, M_i), eq. 6: weighted RMS error of the explained features (nan if none)."""
-    cfg = cfg or LikelihoodConfig()
     ev = expl.v_error[expl.v_explained]
     ec = expl.c_error[expl.c_explained]
     den = cfg.w_v * len(ev) + cfg.w_c * len(ec)
@@ -73,18 +71,17 @@ def rms_error(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
     return math.sqrt(num / den)
 
 
-def accuracy(expl: Explanation, cfg: LikelihoodConfig | None = None) -> float:
-    """p_a, eq. 7: 0 if nothing is explained, else exp(-error^2 / (2 sigma^2))."""
-    cfg = cfg or LikelihoodConfig()
-    if expl.n_v_explained + expl.n_c_explained == 0:
+def accuracy(expl: Explanation, cfg: LikelihoodConfig, error: float | None = None) -> float:
+    """p_a, eq. 7: 0 if nothing is explained (the error of eq. 6 is nan), else
+    exp(-error^2 / (2 sigma^2)). ``error``: :func:`rms_error` of ``expl`` if already known."""
+    err = rms_error(expl, cfg) if error is None else error
+    if math.isnan(err):
         return 0.0
-    err = rms_error(expl, cfg)
     return math.exp(-(err * err) / (2.0 * cfg.sigma2))
 
 
-def simplicity(visible_count: int, cfg: LikelihoodConfig | None = None) -> float:
+def simplicity(visible_count: int, cfg: LikelihoodConfig) -> float:
     """p_s, eq. 8: 1 / (1 + exp(gamma (|M_i|_t - n_max))), evaluated without overflow."""
-    cfg = cfg or LikelihoodConfig()
     z = cfg.gamma * (visible_count - cfg.n_max)
     if z >= 0.0:
         e = math.exp(-z)
@@ -106,7 +103,7 @@ class LikelihoodTerms:
 
 
 def as_prepared(
-    features: PreparedFeatures | _HasFeatures, cfg: LikelihoodConfig | None = None
+    features: PreparedFeatures | _HasFeatures, cfg: LikelihoodConfig
 ) -> PreparedFeatures:
     """``features`` as PreparedFeatures (from frames.FrameFeatures or anything with
     ``vertical`` and ``point_sets``)."""
@@ -119,18 +116,17 @@ def likelihood(
     h: PSMHypothesis | WallArrays,
     features: PreparedFeatures | _HasFeatures,
     visible_count: int,
-    cfg: LikelihoodConfig | None = None,
+    cfg: LikelihoodConfig,
 ) -> LikelihoodTerms:
     """The likelihood of ``h`` for one frame (eq. 4-8). Prepare the features once per frame
     (:func:`psmscene.psm.explain.prepare_features`) when testing many hypotheses."""
-    cfg = cfg or LikelihoodConfig()
     pf = as_prepared(features, cfg)
     expl = explain_prepared(h, pf, cfg)
     if pf.n_v == 0 and pf.n_c == 0:
         return LikelihoodTerms(1.0, 1.0, 1.0, math.nan, 1.0, expl, has_evidence=False)
     pc = coverage(expl, cfg)
     err = rms_error(expl, cfg)
-    pa = 0.0 if math.isnan(err) else math.exp(-(err * err) / (2.0 * cfg.sigma2))  # = accuracy()
+    pa = accuracy(expl, cfg, err)
     ps = simplicity(visible_count, cfg)
     return LikelihoodTerms(pc, pa, ps, err, pc * pa * ps, expl)
 
@@ -142,7 +138,11 @@ class BayesResult(NamedTuple):
     all_zero: bool  # every likelihood was 0 (or every prior dead): the prior was kept
 
 
-def _normalise(lp: np.ndarray) -> np.ndarray:
+def normalise(log_post: np.ndarray) -> np.ndarray:
+    """``log_post`` shifted so that the logsumexp of its finite entries is 0 (II-G); the
+    non-finite (dead) entries stay as they are, and an array without finite entries is
+    returned unchanged."""
+    lp = np.asarray(log_post, dtype=np.float64)
     finite = np.isfinite(lp)
     if not finite.any():
         return lp
@@ -164,8 +164,8 @@ def bayes_update(log_posteriors: np.ndarray, likelihoods: np.ndarray) -> BayesRe
     with np.errstate(divide="ignore"):
         post = prior + np.log(lik)
     if not np.isfinite(post).any():
-        return BayesResult(_normalise(prior.copy()), True)
-    return BayesResult(_normalise(post), False)
+        return BayesResult(normalise(prior.copy()), True)
+    return BayesResult(normalise(post), False)
 
 
 def prune(log_post: np.ndarray, ratio: float) -> np.ndarray:

@@ -414,9 +414,7 @@ def _segment_arrays(h: PSMHypothesis) -> tuple[np.ndarray, ...]:
     return widx_a, np.asarray(t0, dtype=float), np.asarray(t1, dtype=float), n, u, d
 
 
-def validity_problems(
-    h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig | None = None
-) -> list[str]:
+def validity_problems(h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig) -> list[str]:
     """Why ``h`` is not physically possible seen from ``camera_xy`` (empty list: valid).
 
     Checked: every segment longer than ``min_segment_length``; a wall's segments sorted and
@@ -426,7 +424,6 @@ def validity_problems(
     no two walls lying on the same line with overlapping segments; no segment within
     ``robot_clearance`` of the robot.
     """
-    cfg = cfg or VisibilityConfig()
     problems: list[str] = []
     for w in h.walls:
         for j, s in enumerate(w.segments):
@@ -475,8 +472,6 @@ def validity_problems(
     return problems
 
 
-def is_physically_valid(
-    h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig | None = None
-) -> bool:
+def is_physically_valid(h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig) -> bool:
     """True if ``h`` passes every check of :func:`validity_problems` (generation, II-F)."""
     return not validity_problems(h, camera_xy, cfg)

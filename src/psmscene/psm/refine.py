@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from psmscene.config import Config
+from psmscene.config import FreeSpaceConfig, HypothesisConfig
 from psmscene.frames import VerticalPlaneFeature
 from psmscene.geometry import along_line, angle_difference, signed_distance
 from psmscene.psm.freespace import FreeSpaceProfile, rays_through_segment
@@ -39,9 +39,8 @@ def aligned_measurement(wall: Wall, f: VerticalPlaneFeature) -> tuple[float, flo
     return wall.alpha + math.remainder(a - wall.alpha, 2.0 * math.pi), d
 
 
-def associate(wall: Wall, features: list[VerticalPlaneFeature], cfg: Config) -> list[int]:
+def associate(wall: Wall, features: list[VerticalPlaneFeature], g: HypothesisConfig) -> list[int]:
     """Indices of the features whose lines are similar to the wall's (II-E)."""
-    g = cfg.hypotheses
     out = []
     for i, f in enumerate(features):
         if angle_difference(wall.alpha, f.alpha) > g.associate_angle:
@@ -53,9 +52,8 @@ def associate(wall: Wall, features: list[VerticalPlaneFeature], cfg: Config) -> 
     return out
 
 
-def ekf_update_wall(wall: Wall, f: VerticalPlaneFeature, cfg: Config) -> None:
-    """One EKF update of the wall's (alpha, d) with the feature's line as measurement."""
-    g = cfg.hypotheses
+def ekf_update_wall(wall: Wall, f: VerticalPlaneFeature, g: HypothesisConfig) -> None:
+    """One EKF update of the wall's (alpha, d) with the feature's line as measurement (II-E)."""
     za, zd = aligned_measurement(wall, f)
     centre = 0.5 * (f.start + f.end)
     # t_c of the centre on the measured line (its direction at angle za)
@@ -83,16 +81,32 @@ def refine_endpoints(
     features: list[VerticalPlaneFeature],
     members: list[int],
     profile: FreeSpaceProfile,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> None:
-    """Occluding endpoints by EKF; indefinite ones extended; new segments past openings."""
-    g = cfg.hypotheses
+    """Occluding endpoints by EKF; indefinite ones extended; new segments past openings (II-E)."""
     if not members or not wall.segments:
         return
     intervals = sorted(_feature_interval(wall, features[i]) for i in members)
-    # occluding endpoints: measured by the nearest feature end on the same side (a start by
-    # a start) within the gate -- only ends the camera sees past, not ends cut by the image
-    # border or by clutter in front (those would drag the endpoint along with the view)
+    _measure_occluding_ends(wall, intervals, profile, g, fs)
+    _extend_indefinite_ends(wall, intervals, profile, g, fs)
+    _continue_past_openings(wall, intervals, profile, g, fs)
+    _type_outer_ends(wall, profile, g, fs)
+    wall.sort_segments()
+    _merge_overlapping(wall)
+
+
+def _measure_occluding_ends(
+    wall: Wall,
+    intervals: list[tuple[float, float]],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+) -> None:
+    """EKF of occluding endpoints (II-E): each is measured by the nearest feature end on the
+    same side (a start by a start) within the gate -- only ends the camera sees past, not
+    ends cut by the image border or by clutter in front (those would drag the endpoint
+    along with the view)."""
     t0s = np.array([iv[0] for iv in intervals])
     t1s = np.array([iv[1] for iv in intervals])
     types = end_types(
@@ -101,7 +115,8 @@ def refine_endpoints(
         np.concatenate([t0s, t1s]),
         np.concatenate([-np.ones(len(t0s)), np.ones(len(t1s))]),
         profile,
-        cfg,
+        g,
+        fs,
     )
     occ = np.array([t is EndpointType.OCCLUDING for t in types], dtype=bool)
     starts = t0s[occ[: len(t0s)]]
@@ -118,53 +133,75 @@ def refine_endpoints(
             gain = var / (var + g.endpoint_var)
             e.t += gain * (z - e.t)
             e.var = (1.0 - gain) * var
-    # features beyond an indefinite end extend the wall, across a gap too if the camera
-    # does not see through the gap (something nearer hides it: the wall may continue)
+
+
+def _extend_indefinite_ends(
+    wall: Wall,
+    intervals: list[tuple[float, float]],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+) -> None:
+    """Features beyond an indefinite end extend the wall (II-E), across a gap too if the
+    camera does not see through the gap (something nearer hides it: the wall may continue)."""
     lo_seg, hi_seg = wall.segments[0], wall.segments[-1]
     for t0, t1 in intervals:
         if lo_seg.start.type is EndpointType.INDEFINITE and t0 < lo_seg.start.t:
             gap = lo_seg.start.t - t1
-            if gap <= g.extend_gap or _gap_is_hidden(wall, t1, lo_seg.start.t, profile, cfg):
+            if gap <= g.extend_gap or _gap_is_hidden(wall, t1, lo_seg.start.t, profile, fs):
                 lo_seg.start.t = t0
         if hi_seg.end.type is EndpointType.INDEFINITE and t1 > hi_seg.end.t:
             gap = t0 - hi_seg.end.t
-            if gap <= g.extend_gap or _gap_is_hidden(wall, hi_seg.end.t, t0, profile, cfg):
+            if gap <= g.extend_gap or _gap_is_hidden(wall, hi_seg.end.t, t0, profile, fs):
                 hi_seg.end.t = t1
-    # features beyond an occluding outer end: the wall continues after an opening
+
+
+def _continue_past_openings(
+    wall: Wall,
+    intervals: list[tuple[float, float]],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+) -> None:
+    """Features beyond an occluding outer end: the wall continues after an opening (II-E)."""
     for t0, t1 in intervals:
         if t1 - t0 < g.min_candidate_length:
             continue
         first, last = wall.segments[0], wall.segments[-1]
         if t0 > last.end.t + g.min_opening and last.end.type is EndpointType.OCCLUDING:
-            far = end_type(wall.alpha, wall.d, t1, +1.0, profile, cfg)
+            far = end_type(wall.alpha, wall.d, t1, +1.0, profile, g, fs)
             wall.segments.append(
                 WallSegment(Endpoint(t0, EndpointType.OCCLUDING, g.endpoint_var), Endpoint(t1, far))
             )
         elif t1 < first.start.t - g.min_opening and first.start.type is EndpointType.OCCLUDING:
-            far = end_type(wall.alpha, wall.d, t0, -1.0, profile, cfg)
+            far = end_type(wall.alpha, wall.d, t0, -1.0, profile, g, fs)
             wall.segments.insert(
                 0,
                 WallSegment(
                     Endpoint(t0, far), Endpoint(t1, EndpointType.OCCLUDING, g.endpoint_var)
                 ),
             )
-    # an indefinite outer end now seen with free space past it is occluding
+
+
+def _type_outer_ends(
+    wall: Wall, profile: FreeSpaceProfile, g: HypothesisConfig, fs: FreeSpaceConfig
+) -> None:
+    """An indefinite outer end now seen with free space past it is occluding (II-E)."""
     for which in (0, 1):
         seg = wall.segments[0] if which == 0 else wall.segments[-1]
         e = seg.start if which == 0 else seg.end
         if e.type is EndpointType.INDEFINITE:
-            t_type = end_type(wall.alpha, wall.d, e.t, -1.0 if which == 0 else 1.0, profile, cfg)
+            outward = -1.0 if which == 0 else 1.0
+            t_type = end_type(wall.alpha, wall.d, e.t, outward, profile, g, fs)
             if t_type is EndpointType.OCCLUDING:
                 e.type, e.var = EndpointType.OCCLUDING, g.endpoint_var
-    wall.sort_segments()
-    _merge_overlapping(wall)
 
 
 def _gap_is_hidden(
-    wall: Wall, t0: float, t1: float, profile: FreeSpaceProfile, cfg: Config
+    wall: Wall, t0: float, t1: float, profile: FreeSpaceProfile, fs: FreeSpaceConfig
 ) -> bool:
     """True if no ray of this frame sees through the wall's line between t0 and t1."""
-    rays = rays_through_segment(profile, wall.alpha, wall.d, t0, t1, cfg.freespace)
+    rays = rays_through_segment(profile, wall.alpha, wall.d, t0, t1, fs)
     return not rays.violated.any()
 
 
@@ -185,10 +222,10 @@ def refine_hypothesis(
     features: list[VerticalPlaneFeature],
     visible_ids: list[int],
     profile: FreeSpaceProfile,
-    cfg: Config,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
 ) -> int:
-    """EKF-refine every visible wall of ``h`` in place; returns the number of updates."""
-    g = cfg.hypotheses
+    """EKF-refine every visible wall of ``h`` in place (II-E); returns the number of updates."""
     q = np.diag([g.process_alpha_var, g.process_d_var])
     updates = 0
     visible = set(visible_ids)
@@ -196,13 +233,13 @@ def refine_hypothesis(
         w.cov = w.cov + q
         if w.id not in visible:
             continue
-        members = associate(w, features, cfg)
+        members = associate(w, features, g)
         for i in members:
-            ekf_update_wall(w, features[i], cfg)
+            ekf_update_wall(w, features[i], g)
             updates += 1
         if members:
             h.update_dihedral_endpoints()
-        refine_endpoints(w, features, members, profile, cfg)
+        refine_endpoints(w, features, members, profile, g, fs)
     h.update_dihedral_endpoints()
     for w in h.walls:
         w.segments = [s for s in w.segments if s.end.t - s.start.t > g.min_wall_length]

@@ -98,9 +98,8 @@ def visible_walls(
 
 
 def visible_from_pose(
-    h: PSMHypothesis, pose: Pose2, fov: float, cfg: VisibilityConfig | None = None
+    h: PSMHypothesis, pose: Pose2, fov: float, cfg: VisibilityConfig
 ) -> VisibleWalls:
     """:func:`visible_walls` from a robot pose (the camera is above the local origin and
     looks along the local x axis) with the ray count and range of ``cfg``."""
-    cfg = cfg or VisibilityConfig()
     return visible_walls(h, np.array([pose.x, pose.y]), pose.theta, fov, cfg.max_range, cfg.n_rays)
