@@ -8,6 +8,13 @@ by combining hypotheses with the frame's simple hypotheses (II-F); compute the l
 of eq. 4 for each and update the posteriors recursively (II-G); merge duplicates (their
 probabilities add), prune the improbable and cap the set, so a frame's cost does not grow
 with the length of the sequence.
+
+:meth:`HypothesisFilter.step` runs these phases as methods (``_refine``, ``_repair``,
+``_generate``, ``_score``, ``_prune``, ``_select``); the likelihood, the Bayesian update,
+normalisation and pruning are the public functions of :mod:`psmscene.psm.likelihood`. The
+filter reads its config sections through :class:`FilterParams` (built from a Config in one
+place, :meth:`FilterParams.from_config`), and the floor seen so far is an argument of each
+step, never attached to the frame's free-space profile.
 """
 
 from __future__ import annotations

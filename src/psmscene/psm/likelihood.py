@@ -17,6 +17,9 @@ architectural modelling):
 for every hypothesis and ``LikelihoodTerms.has_evidence`` is False (the filter skips the
 update). With ``use_clutter = False`` every feature is explained (psm.explain), so coverage
 is 1 and the accuracy covers all features: the paper's ablation.
+
+The posteriors (II-G): :func:`bayes_update` (recursive, in log space), :func:`normalise` and
+:func:`prune` -- the very functions the filter (psm.filter) runs.
 """
 
 from __future__ import annotations

@@ -88,25 +88,9 @@ def refine_endpoints(
     if not members or not wall.segments:
         return
     intervals = sorted(_feature_interval(wall, features[i]) for i in members)
-    _measure_occluding_ends(wall, intervals, profile, g, fs)
-    _extend_indefinite_ends(wall, intervals, profile, g, fs)
-    _continue_past_openings(wall, intervals, profile, g, fs)
-    _type_outer_ends(wall, profile, g, fs)
-    wall.sort_segments()
-    _merge_overlapping(wall)
-
-
-def _measure_occluding_ends(
-    wall: Wall,
-    intervals: list[tuple[float, float]],
-    profile: FreeSpaceProfile,
-    g: HypothesisConfig,
-    fs: FreeSpaceConfig,
-) -> None:
-    """EKF of occluding endpoints (II-E): each is measured by the nearest feature end on the
-    same side (a start by a start) within the gate -- only ends the camera sees past, not
-    ends cut by the image border or by clutter in front (those would drag the endpoint
-    along with the view)."""
+    # occluding endpoints: measured by the nearest feature end on the same side (a start by
+    # a start) within the gate -- only ends the camera sees past, not ends cut by the image
+    # border or by clutter in front (those would drag the endpoint along with the view)
     t0s = np.array([iv[0] for iv in intervals])
     t1s = np.array([iv[1] for iv in intervals])
     types = end_types(
@@ -133,17 +117,21 @@ def _measure_occluding_ends(
             gain = var / (var + g.endpoint_var)
             e.t += gain * (z - e.t)
             e.var = (1.0 - gain) * var
+    _extend_ends(wall, intervals, profile, g, fs)
+    wall.sort_segments()
+    _merge_overlapping(wall)
 
 
-def _extend_indefinite_ends(
+def _extend_ends(
     wall: Wall,
     intervals: list[tuple[float, float]],
     profile: FreeSpaceProfile,
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
 ) -> None:
-    """Features beyond an indefinite end extend the wall (II-E), across a gap too if the
-    camera does not see through the gap (something nearer hides it: the wall may continue)."""
+    """The wall grows where its features ``intervals`` reach past its outer ends (II-E)."""
+    # features beyond an indefinite end extend the wall, across a gap too if the camera
+    # does not see through the gap (something nearer hides it: the wall may continue)
     lo_seg, hi_seg = wall.segments[0], wall.segments[-1]
     for t0, t1 in intervals:
         if lo_seg.start.type is EndpointType.INDEFINITE and t0 < lo_seg.start.t:
@@ -154,16 +142,7 @@ def _extend_indefinite_ends(
             gap = t0 - hi_seg.end.t
             if gap <= g.extend_gap or _gap_is_hidden(wall, hi_seg.end.t, t0, profile, fs):
                 hi_seg.end.t = t1
-
-
-def _continue_past_openings(
-    wall: Wall,
-    intervals: list[tuple[float, float]],
-    profile: FreeSpaceProfile,
-    g: HypothesisConfig,
-    fs: FreeSpaceConfig,
-) -> None:
-    """Features beyond an occluding outer end: the wall continues after an opening (II-E)."""
+    # features beyond an occluding outer end: the wall continues after an opening
     for t0, t1 in intervals:
         if t1 - t0 < g.min_candidate_length:
             continue
@@ -181,12 +160,7 @@ def _continue_past_openings(
                     Endpoint(t0, far), Endpoint(t1, EndpointType.OCCLUDING, g.endpoint_var)
                 ),
             )
-
-
-def _type_outer_ends(
-    wall: Wall, profile: FreeSpaceProfile, g: HypothesisConfig, fs: FreeSpaceConfig
-) -> None:
-    """An indefinite outer end now seen with free space past it is occluding (II-E)."""
+    # an indefinite outer end now seen with free space past it is occluding
     for which in (0, 1):
         seg = wall.segments[0] if which == 0 else wall.segments[-1]
         e = seg.start if which == 0 else seg.end
