@@ -14,6 +14,7 @@ from psmscene.psm.likelihood import (
     bayes_update,
     coverage,
     likelihood,
+    normalise,
     prune,
     rms_error,
     simplicity,
@@ -240,6 +241,24 @@ def test_bayes_update_and_prune() -> None:
     lp = np.array([math.log(0.5), math.log(0.4999), math.log(1e-5), -np.inf])
     assert prune(lp, 1e-4).tolist() == [True, True, False, False]
     assert prune(np.full(2, -np.inf), 1e-4).tolist() == [False, False]
+
+
+def test_normalise_keeps_the_dead_and_sums_to_one() -> None:
+    lp = normalise(np.array([3.0, 1.0, -np.inf, 2.0]))
+    assert lp[2] == -np.inf
+    assert math.isclose(float(np.exp(lp).sum()), 1.0, rel_tol=1e-15)
+    np.testing.assert_allclose(np.diff(lp[[0, 1]]), [-2.0])
+    dead = np.full(2, -np.inf)
+    assert normalise(dead).tolist() == dead.tolist()  # nothing alive: unchanged
+
+
+def test_accuracy_takes_a_known_error_and_is_zero_without_one() -> None:
+    e = expl([True, False], [0.05, 0.5], [True], [0.02])
+    err = rms_error(e, CFG)
+    assert accuracy(e, CFG, err) == accuracy(e, CFG) == math.exp(-(err * err) / (2 * CFG.sigma2))
+    # explained features of a kind with zero weight: the error is undefined, accuracy 0
+    only_v = expl([True], [0.05], [], [])
+    assert accuracy(only_v, replace(CFG, w_v=0.0)) == 0.0
 
 
 # ----------------------------------------------------------------------------- properties
