@@ -7,7 +7,7 @@ from psmscene.psm.floormap import FloorMap
 
 def test_floor_seen_on_both_sides_means_open() -> None:
     rng = np.random.default_rng(0)
-    fm = FloorMap(0.05)
+    fm = FloorMap(0.05, 2)
     # floor seen over x in [0, 3], y in [-1, 1] (a corridor), in several frames
     for _ in range(3):
         fm.add(np.column_stack([rng.uniform(0, 3, 20000), rng.uniform(-1, 1, 20000)]))

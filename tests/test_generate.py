@@ -242,7 +242,7 @@ def test_pillar_side_with_open_floor_beyond_is_not_a_wall() -> None:
         [Surface(np.array([4.2, -7.0]), np.array([4.2, 1.0]), 2.5)], (0.0, 3.0), 0.0
     )
     assert not is_short_and_bounded(side, G, FS, [wall, side], profile)  # nothing known yet
-    floor = FloorMap(0.05)
+    floor = FloorMap(0.05, 2)
     rng = np.random.default_rng(0)
     floor.add(np.column_stack([rng.uniform(2.0, 3.5, 30000), rng.uniform(-2.0, -0.5, 30000)]))
     # floor was seen where the side would have to go on

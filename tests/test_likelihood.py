@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from psmscene.config import LikelihoodConfig
+from psmscene.config import LikelihoodConfig, VisibilityConfig
 from psmscene.frames import FrameFeatures, PointSetFeature, VerticalPlaneFeature
 from psmscene.geometry import line_through
 from psmscene.psm.explain import Explanation, explain, prepare_features
@@ -25,6 +25,7 @@ from psmscene.psm.visibility import visible_walls
 O = EndpointType.OCCLUDING
 FOV = math.radians(57.0)
 CFG = LikelihoodConfig()  # the paper's defaults
+N_RAYS = VisibilityConfig().n_rays
 
 
 def vf(p0: tuple[float, float], p1: tuple[float, float]) -> VerticalPlaneFeature:
@@ -90,7 +91,7 @@ def fig4_terms(sigma: float, gamma: float) -> list:
     pf = prepare_features(FIG4_V, [], cfg)
     out = []
     for h in FIG4_M.values():
-        vis = visible_walls(h, FIG4_CAMERA, math.pi / 2, FOV, 8.0)
+        vis = visible_walls(h, FIG4_CAMERA, math.pi / 2, FOV, 8.0, N_RAYS)
         out.append(likelihood(h, pf, vis.count, cfg))
     return out
 
@@ -104,7 +105,9 @@ def test_fig4_geometry_is_as_the_paper_describes() -> None:
     assert terms[1].error == pytest.approx(0.099, abs=5e-4)
     assert m3.v_explained.all() and m3.v_error.max() < 1e-9
     assert m3.v_wall.tolist() == [0, 1, 2, 3]
-    counts = [visible_walls(h, FIG4_CAMERA, math.pi / 2, FOV, 8.0).count for h in FIG4_M.values()]
+    counts = [
+        visible_walls(h, FIG4_CAMERA, math.pi / 2, FOV, 8.0, N_RAYS).count for h in FIG4_M.values()
+    ]
     assert counts == [1, 1, 4]
 
 

@@ -10,13 +10,14 @@ from psmscene.psm.visibility import visible_from_pose, visible_walls
 
 O = EndpointType.OCCLUDING
 FOV = math.radians(57.0)
+N_RAYS = VisibilityConfig().n_rays
 
 
 def test_wall_behind_another_is_not_visible() -> None:
     front = Wall.through(0, (3.0, -3.0), (3.0, 3.0), O, O)
     behind = Wall.through(1, (5.0, -1.0), (5.0, 1.0), O, O)
     h = PSMHypothesis(0, [front, behind])
-    vis = visible_walls(h, np.zeros(2), 0.0, FOV, 8.0)
+    vis = visible_walls(h, np.zeros(2), 0.0, FOV, 8.0, N_RAYS)
     assert vis.wall_ids == [0]
     assert vis.count == 1
     # every ray hits the front wall at 3 / cos(angle)
@@ -45,7 +46,7 @@ def test_corridor() -> None:
     end = Wall.through(2, (4.0, -1.0), (4.0, 1.0), O, O)
     max_range = 5.0
     # without the end wall: both side walls, central rays see nothing within range
-    vis = visible_walls(PSMHypothesis(0, [left, right]), np.zeros(2), 0.0, FOV, max_range)
+    vis = visible_walls(PSMHypothesis(0, [left, right]), np.zeros(2), 0.0, FOV, max_range, N_RAYS)
     assert vis.wall_ids == [0, 1]
     central = np.abs(vis.ray_angles) < math.atan2(1.0, math.sqrt(max_range**2 - 1.0))
     assert np.all(vis.ray_wall[central] == -1)
@@ -56,21 +57,25 @@ def test_corridor() -> None:
     assert xs.min() == pytest.approx(1.0 / math.tan(FOV / 2.0), abs=1e-9)
     assert xs.max() <= math.sqrt(max_range**2 - 1.0) + 1e-9
     # with the end wall in range, it takes the central rays
-    vis = visible_walls(PSMHypothesis(0, [left, right, end]), np.zeros(2), 0.0, FOV, max_range)
+    vis = visible_walls(
+        PSMHypothesis(0, [left, right, end]), np.zeros(2), 0.0, FOV, max_range, N_RAYS
+    )
     assert vis.wall_ids == [0, 1, 2]
     assert np.all(vis.ray_wall[central] == 2)
     # out of range, it is not visible
     far = Wall.through(2, (6.0, -1.0), (6.0, 1.0), O, O)
-    vis = visible_walls(PSMHypothesis(0, [left, right, far]), np.zeros(2), 0.0, FOV, max_range)
+    vis = visible_walls(
+        PSMHypothesis(0, [left, right, far]), np.zeros(2), 0.0, FOV, max_range, N_RAYS
+    )
     assert vis.wall_ids == [0, 1]
 
 
 def test_walls_behind_the_camera_or_outside_the_view_are_not_visible() -> None:
     back = Wall.through(0, (-3.0, -3.0), (-3.0, 3.0), O, O)
     side = Wall.through(1, (-1.0, 3.0), (0.5, 3.0), O, O)  # left of the 57 degree view
-    vis = visible_walls(PSMHypothesis(0, [back, side]), np.zeros(2), 0.0, FOV, 8.0)
+    vis = visible_walls(PSMHypothesis(0, [back, side]), np.zeros(2), 0.0, FOV, 8.0, N_RAYS)
     assert vis.count == 0 and vis.intervals == {}
-    vis = visible_walls(PSMHypothesis(0, []), np.zeros(2), 0.0, FOV, 8.0)
+    vis = visible_walls(PSMHypothesis(0, []), np.zeros(2), 0.0, FOV, 8.0, N_RAYS)
     assert vis.count == 0 and vis.ray_wall.shape == (64,)
 
 

@@ -17,9 +17,10 @@ import numpy as np
 
 
 class FloorMap:
-    """Counts of floor points per cell of a square grid on the ground-plane map."""
+    """Counts of floor points per cell of a square grid on the ground-plane map (``cell``
+    and ``min_count``: FreeSpaceConfig.floor_cell and floor_min_count)."""
 
-    def __init__(self, cell: float, min_count: int = 2) -> None:
+    def __init__(self, cell: float, min_count: int) -> None:
         self.cell = cell
         self.min_count = min_count
         self.origin = np.zeros(2, dtype=np.int64)  # cell index of grid[0, 0]

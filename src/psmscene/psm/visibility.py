@@ -40,7 +40,7 @@ def visible_walls(
     heading: float,
     fov: float,
     max_range: float,
-    n_rays: int = 64,
+    n_rays: int,
 ) -> VisibleWalls:
     """Cast ``n_rays`` rays evenly over [heading - fov/2, heading + fov/2] (both edges
     included) from ``camera_xy`` and keep the nearest segment each ray hits within
