@@ -9,6 +9,7 @@ from psmscene.config import Config
 from psmscene.geometry import angle_difference
 from psmscene.psm.filter import HypothesisFilter
 from psmscene.psm.freespace import build_profile
+from psmscene.psm.generate import duplicate_key
 from psmscene.psm.model import EndpointType
 
 FOV = math.radians(57)
@@ -88,8 +89,9 @@ def test_the_cap_keeps_exactly_the_most_probable_survivors() -> None:
     lp_small = np.array([h.log_posterior for h in small.hypotheses])
     assert np.all(np.diff(lp_big) <= 0) and np.all(np.diff(lp_small) <= 0)  # MAP first
     top = sorted(big.hypotheses, key=lambda h: -h.log_posterior)[:k]
-    assert [h.signature() for h in small.hypotheses] == [h.signature() for h in top]
-    assert small_step.map_hypothesis.signature() == big_step.map_hypothesis.signature()
+    g = cfg.hypotheses
+    assert [duplicate_key(h, g) for h in small.hypotheses] == [duplicate_key(h, g) for h in top]
+    assert duplicate_key(small_step.map_hypothesis, g) == duplicate_key(big_step.map_hypothesis, g)
     for lp in (lp_big, lp_small):
         assert math.isclose(float(np.exp(lp).sum()), 1.0, rel_tol=1e-12)
     np.testing.assert_allclose(np.exp(lp_small), np.exp(lp_big[:k]) / np.exp(lp_big[:k]).sum())

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from psmscene.config import VisibilityConfig
+from psmscene.config import HypothesisConfig, VisibilityConfig
 from psmscene.errors import InputError
 from psmscene.geometry import along_line, signed_distance
 from psmscene.psm.model import (
@@ -21,6 +21,8 @@ from psmscene.psm.model import (
 
 D, O, I = EndpointType.DIHEDRAL, EndpointType.OCCLUDING, EndpointType.INDEFINITE
 VIS = VisibilityConfig()  # the defaults
+_G = HypothesisConfig()
+SIG = (_G.duplicate_angle_step, _G.duplicate_offset_step, _G.duplicate_t_step)
 
 
 def corner() -> PSMHypothesis:
@@ -97,21 +99,21 @@ def test_set_line_across_the_wrap_keeps_endpoints_on_the_map() -> None:
 def test_copy_is_independent_and_signature_detects_duplicates() -> None:
     h = corner()
     c = h.copy()
-    assert c.signature() == h.signature()
+    assert c.signature(*SIG) == h.signature(*SIG)
     assert (c.id, c.log_posterior, c.parent, c.born) == (7, -1.5, 3, 20)
     c.walls[0].segments[0].start.t += 1.0
     c.walls[1].cov[0, 0] = 5.0
     assert h.walls[1].cov[0, 0] == 0.0
-    assert c.signature() != h.signature()
+    assert c.signature(*SIG) != h.signature(*SIG)
     # tiny numerical differences do not change the signature
     d = h.copy()
     d.walls[0].d += 1e-4
-    assert d.signature() == h.signature()
+    assert d.signature(*SIG) == h.signature(*SIG)
     # wall order and ids do not matter
     e = h.copy()
     e.walls.reverse()
     e.walls[0].id = 99
-    assert e.signature() == h.signature()
+    assert e.signature(*SIG) == h.signature(*SIG)
     assert h.wall(1) is h.walls[1]
     with pytest.raises(KeyError):
         h.wall(5)

@@ -350,8 +350,15 @@ class HypothesisConfig:
     children_every: int = param(10, "frames", "children are generated every N frames", "II-F")
     max_hypotheses: int = param(40, "", "cap on the hypothesis set")
     prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
-    merge_angle: float = param(0.035, "rad", "walls closer than this in angle may be duplicates")
-    merge_offset: float = param(0.05, "m", "walls closer than this in offset may be duplicates")
+    duplicate_angle_step: float = param(
+        0.02, "rad", "duplicate hypotheses (merged): their walls' alpha agree rounded to this step"
+    )
+    duplicate_offset_step: float = param(
+        0.05, "m", "duplicate hypotheses (merged): their walls' d agree rounded to this step"
+    )
+    duplicate_t_step: float = param(
+        0.1, "m", "duplicate hypotheses (merged): their segment ends agree rounded to this step"
+    )
     wall_alpha_var: float = param(0.03**2, "rad^2", "initial variance of a wall's alpha")
     wall_d_var: float = param(0.05**2, "m^2", "initial variance of a wall's d")
     process_alpha_var: float = param(1e-6, "rad^2/frame", "process noise of a wall's alpha")

@@ -38,6 +38,7 @@ from psmscene.psm.freespace import FreeSpaceProfile
 from psmscene.psm.generate import (
     IdSource,
     combine,
+    duplicate_key,
     repair_violations,
     simple_hypotheses,
     wall_candidates,
@@ -120,7 +121,7 @@ class HypothesisFilter:
         """Merge hypotheses with equal signatures: one survives with the summed probability."""
         best: dict[tuple, PSMHypothesis] = {}
         for h in self.hypotheses:
-            sig = h.signature()
+            sig = duplicate_key(h, self.params.hypotheses)
             kept = best.get(sig)
             if kept is None:
                 best[sig] = h

@@ -63,6 +63,12 @@ class IdSource:
         return self.next_wall - 1
 
 
+def duplicate_key(h: PSMHypothesis, g: HypothesisConfig) -> tuple:
+    """Hypotheses with equal keys are duplicates (II-G: merged, their probabilities add):
+    :meth:`PSMHypothesis.signature` with the steps of ``g``."""
+    return h.signature(g.duplicate_angle_step, g.duplicate_offset_step, g.duplicate_t_step)
+
+
 @dataclass(slots=True)
 class WallCandidate:
     """A line on the map supported by one or more collinear vertical-plane features."""
@@ -424,7 +430,7 @@ def simple_hypotheses(
     seen: set[tuple] = set()
     for ws in sets:
         h = PSMHypothesis(ids.hypothesis(), ws, 0.0, None, frame_index)
-        sig = h.signature()
+        sig = duplicate_key(h, g)
         if sig in seen or not is_consistent(h, profile, floor, g, fs, vis):
             continue
         seen.add(sig)

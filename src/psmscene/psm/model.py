@@ -35,10 +35,6 @@ from psmscene.geometry import (
     point_on_line,
 )
 
-# Quanta of PSMHypothesis.signature(): hypotheses whose walls agree to these are duplicates.
-SIGNATURE_ANGLE_STEP = 0.02  # rad
-SIGNATURE_OFFSET_STEP = 0.05  # m
-SIGNATURE_T_STEP = 0.1  # m
 # walls_from_json: a dihedral endpoint without a partner key takes the other wall whose
 # line passes within this distance of it.
 PARTNER_TOLERANCE = 0.05  # m
@@ -207,13 +203,9 @@ class PSMHypothesis:
             self.id, [w.copy() for w in self.walls], self.log_posterior, self.parent, self.born
         )
 
-    def signature(
-        self,
-        angle_step: float = SIGNATURE_ANGLE_STEP,
-        offset_step: float = SIGNATURE_OFFSET_STEP,
-        t_step: float = SIGNATURE_T_STEP,
-    ) -> tuple:
-        """Hashable key, equal for hypotheses with the same walls up to rounding.
+    def signature(self, angle_step: float, offset_step: float, t_step: float) -> tuple:
+        """Hashable key, equal for hypotheses with the same walls up to rounding to the steps
+        (HypothesisConfig.duplicate_*_step).
 
         Per wall: rounded (alpha, d), then per segment the rounded t of both ends and their
         types; walls are sorted, ids are ignored. Two walls on either side of the alpha =
