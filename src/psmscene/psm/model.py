@@ -35,10 +35,6 @@ from psmscene.geometry import (
     point_on_line,
 )
 
-# Quanta of PSMHypothesis.signature(): hypotheses whose walls agree to these are duplicates.
-SIGNATURE_ANGLE_STEP = 0.02  # rad
-SIGNATURE_OFFSET_STEP = 0.05  # m
-SIGNATURE_T_STEP = 0.1  # m
 # walls_from_json: a dihedral endpoint without a partner key takes the other wall whose
 # line passes within this distance of it.
 PARTNER_TOLERANCE = 0.05  # m
@@ -207,13 +203,9 @@ class PSMHypothesis:
             self.id, [w.copy() for w in self.walls], self.log_posterior, self.parent, self.born
         )
 
-    def signature(
-        self,
-        angle_step: float = SIGNATURE_ANGLE_STEP,
-        offset_step: float = SIGNATURE_OFFSET_STEP,
-        t_step: float = SIGNATURE_T_STEP,
-    ) -> tuple:
-        """Hashable key, equal for hypotheses with the same walls up to rounding.
+    def signature(self, angle_step: float, offset_step: float, t_step: float) -> tuple:
+        """Hashable key, equal for hypotheses with the same walls up to rounding to the steps
+        (HypothesisConfig.duplicate_*_step).
 
         Per wall: rounded (alpha, d), then per segment the rounded t of both ends and their
         types; walls are sorted, ids are ignored. Two walls on either side of the alpha =
@@ -414,9 +406,7 @@ def _segment_arrays(h: PSMHypothesis) -> tuple[np.ndarray, ...]:
     return widx_a, np.asarray(t0, dtype=float), np.asarray(t1, dtype=float), n, u, d
 
 
-def validity_problems(
-    h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig | None = None
-) -> list[str]:
+def validity_problems(h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig) -> list[str]:
     """Why ``h`` is not physically possible seen from ``camera_xy`` (empty list: valid).
 
     Checked: every segment longer than ``min_segment_length``; a wall's segments sorted and
@@ -426,7 +416,6 @@ def validity_problems(
     no two walls lying on the same line with overlapping segments; no segment within
     ``robot_clearance`` of the robot.
     """
-    cfg = cfg or VisibilityConfig()
     problems: list[str] = []
     for w in h.walls:
         for j, s in enumerate(w.segments):
@@ -475,8 +464,6 @@ def validity_problems(
     return problems
 
 
-def is_physically_valid(
-    h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig | None = None
-) -> bool:
+def is_physically_valid(h: PSMHypothesis, camera_xy: np.ndarray, cfg: VisibilityConfig) -> bool:
     """True if ``h`` passes every check of :func:`validity_problems` (generation, II-F)."""
     return not validity_problems(h, camera_xy, cfg)
