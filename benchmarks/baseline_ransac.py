@@ -32,7 +32,7 @@ Each frame is interpreted on its own (no tracking, no model, no temporal filteri
    observed horizontal extent plus ``wall_extent_margin`` (None = infinite planes); if no
    plane is met, the ground if the ray points down, else 0.
 
-Labels are written for frames i % label_every == 0 and scored with psmscene.evaluate
+Labels are written for frames i % label_every == 0 and scored with psmscene.evaluation
 (CONTRACT.md sections 2-3). Requires the ``open3d`` optional extra.
 """
 
@@ -65,15 +65,9 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from psmscene.camera import cached_pixel_rays  # noqa: E402
-from psmscene.evaluate import Metrics, score_sequence, sequence_stems, write_metrics  # noqa: E402
-from psmscene.frames import CameraIntrinsics  # noqa: E402
-from psmscene.io.labels import (  # noqa: E402
-    CLUTTER,
-    GROUND,
-    UNLABELLED,
-    WALL_BASE,
-    write_label_png,
-)
+from psmscene.evaluation import Metrics, score_sequence, sequence_stems, write_metrics  # noqa: E402
+from psmscene.frames import CLUTTER, GROUND, UNLABELLED, WALL_BASE, CameraIntrinsics  # noqa: E402
+from psmscene.io.labels import write_label_png  # noqa: E402
 from psmscene.io.sequence import open_sequence  # noqa: E402
 
 

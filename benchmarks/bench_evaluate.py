@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from psmscene.evaluate import frame_accuracy
+from psmscene.evaluation import frame_accuracy
 
 
 def make_labels(rng: np.random.Generator, h: int = 480, w: int = 640) -> np.ndarray:

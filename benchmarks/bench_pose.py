@@ -11,7 +11,7 @@ Per sequence it prints the median milliseconds per frame of ``PoseTracker.track`
 Open3D's ``compute_rgbd_odometry`` (RGBDOdometryJacobianFromHybridTerm, the previous
 motion as initial guess, chained to a trajectory; image conversion included), both on one
 core (``cv2.setNumThreads(1)``, OMP_NUM_THREADS=1) and both as wall and CPU time, and the
-ATE RMSE of each against ground truth (rigid alignment, psmscene.ate).
+ATE RMSE of each against ground truth (rigid alignment, psmscene.evaluation.ate).
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import cv2
 import numpy as np
 
-from psmscene.ate import absolute_trajectory_error, associate_stamps
 from psmscene.camera import backproject
 from psmscene.config import Config
+from psmscene.evaluation import absolute_trajectory_error, associate_stamps
 from psmscene.frames import Frame, GroundPlane, world_from_camera
 from psmscene.geometry import Pose2
 from psmscene.io.sequence import open_sequence

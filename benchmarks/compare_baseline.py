@@ -5,7 +5,7 @@
 
 Runs benchmarks/baseline_ransac.py on each scene (psmscene.synth.cache.cached_scene: reused
 if already rendered) and prints, per scene and overall (the mean over all scored frames of
-all scenes, psmscene.evaluate.combine), Plane and Scene Accuracy and the median wall-clock
+all scenes, psmscene.evaluation.combine), Plane and Scene Accuracy and the median wall-clock
 and CPU milliseconds per labelled frame (labelling only, no image I/O), pinned to one CPU
 unless ``--all-cores`` (the machine is shared: times are noisy, medians are quoted).
 With ``--ours DIR``, DIR/SCENE/metrics.json (written by ``psmscene run``) is read and
@@ -39,7 +39,7 @@ from baseline_ransac import (  # noqa: E402
     run_sequence,
 )
 
-from psmscene.evaluate import combine  # noqa: E402
+from psmscene.evaluation import combine  # noqa: E402
 from psmscene.io.atomic import write_json_atomic  # noqa: E402
 from psmscene.synth.cache import cached_scene  # noqa: E402
 

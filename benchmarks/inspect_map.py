@@ -14,9 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from psmscene.io.psm_json import walls_from_json
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.mapplot import ENDPOINT_COLOURS
-from psmscene.psm.model import walls_from_json
 
 
 def main() -> None:

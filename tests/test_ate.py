@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from psmscene.ate import absolute_trajectory_error, associate_stamps, pooled_ate
 from psmscene.errors import InputError
+from psmscene.evaluation import absolute_trajectory_error, associate_stamps, pooled_ate
 from psmscene.io.trajectory import Trajectory
 
 

@@ -21,8 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from baseline_ransac import BaselineParams, label_frame
 
 from psmscene.camera import pixel_rays
-from psmscene.frames import CameraIntrinsics
-from psmscene.io.labels import CLUTTER, GROUND, WALL_BASE
+from psmscene.frames import CLUTTER, GROUND, WALL_BASE, CameraIntrinsics
 
 CAMERA = CameraIntrinsics(160, 120, 147.25, 147.25, 79.5, 59.5)
 PITCH = math.radians(10.0)

@@ -66,10 +66,10 @@ def test_run_on_a_missing_folder_is_one_line(
 @pytest.mark.slow
 def test_streaming_api_recovers_the_room_walls() -> None:
     from psmscene.config import Config
+    from psmscene.evaluation import compare_walls
     from psmscene.interpret import Interpreter
+    from psmscene.io.psm_json import walls_from_json
     from psmscene.io.sequence import open_sequence
-    from psmscene.psm.model import walls_from_json
-    from psmscene.wallscore import compare_walls
 
     seq_path = cached_scene("empty_room", seed=0, frames=20)
     interp = Interpreter(Config())

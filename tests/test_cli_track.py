@@ -106,7 +106,7 @@ def test_track_on_a_synthetic_scene_meets_the_ate_bound(
 ) -> None:
     """End to end on psmscene.synth's corner scene (30 frames): ATE <= 3 cm, steps sane."""
     cache = pytest.importorskip("psmscene.synth.cache", reason="psmscene.synth not merged yet")
-    from psmscene.ate import absolute_trajectory_error
+    from psmscene.evaluation import absolute_trajectory_error
 
     seq = cache.cached_scene("corner", seed=0, frames=30)
     out = tmp_path / "out"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from psmscene.errors import InputError
-from psmscene.evaluate import (
+from psmscene.evaluation import (
     FrameScore,
     Metrics,
     combine,

@@ -6,6 +6,7 @@ import pytest
 
 from psmscene.errors import InputError
 from psmscene.geometry import along_line, signed_distance
+from psmscene.io.psm_json import walls_from_json, walls_to_json
 from psmscene.psm.model import (
     Endpoint,
     EndpointType,
@@ -14,8 +15,6 @@ from psmscene.psm.model import (
     WallSegment,
     is_physically_valid,
     validity_problems,
-    walls_from_json,
-    walls_to_json,
 )
 
 D, O, I = EndpointType.DIHEDRAL, EndpointType.OCCLUDING, EndpointType.INDEFINITE

@@ -4,6 +4,9 @@ import numpy as np
 
 from psmscene.config import OutputConfig
 from psmscene.frames import (
+    CLUTTER,
+    GROUND,
+    WALL_BASE,
     CameraIntrinsics,
     FrameFeatures,
     GroundPlane,
@@ -11,7 +14,6 @@ from psmscene.frames import (
     world_from_camera,
 )
 from psmscene.geometry import Pose2
-from psmscene.io.labels import CLUTTER, GROUND, WALL_BASE
 from psmscene.psm.model import EndpointType, PSMHypothesis, Wall
 from psmscene.render import label_images, project_model
 

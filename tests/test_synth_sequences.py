@@ -201,7 +201,7 @@ def test_cli_writes_and_refuses_a_non_empty_folder(
 
 
 def test_truth_scored_against_itself_is_perfect(tmp_path: Path) -> None:
-    from psmscene.evaluate import score_sequence, sequence_stems
+    from psmscene.evaluation import score_sequence, sequence_stems
     from psmscene.io.labels import write_label_png
 
     seq = write_sequence(spread(get_scene("corner")), tmp_path / "seq").path

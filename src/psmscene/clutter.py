@@ -8,30 +8,17 @@ the explored volume, not by the number of frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from psmscene.config import LikelihoodConfig, OutputConfig
+from psmscene.frames import ClutterRegion
 from psmscene.psm.explain import points_explained_by_wall
 from psmscene.psm.model import PSMHypothesis
 
 _OFFSET = 1 << 20  # voxel index offset so packed keys are non-negative
-
-
-@dataclass(slots=True)
-class ClutterRegion:
-    """One clutter region: a point cloud in the world frame."""
-
-    id: int
-    points: np.ndarray  # (N, 3) float32
-
-    @property
-    def centroid(self) -> np.ndarray:
-        return self.points.mean(axis=0)
 
 
 class ClutterMap:

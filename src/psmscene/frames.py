@@ -47,6 +47,18 @@ class PoseQuality(StrEnum):
     LOST = "lost"  # no fit: constant-motion prediction without support
 
 
+@dataclass(slots=True)
+class ClutterRegion:
+    """One clutter region: points no wall of the final model explains, world frame (III)."""
+
+    id: int
+    points: np.ndarray  # (N, 3) float32
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return self.points.mean(axis=0)
+
+
 @dataclass(frozen=True, slots=True)
 class CameraIntrinsics:
     """Pinhole intrinsics of the depth-registered colour camera (CONTRACT.md, camera.json)."""

@@ -14,11 +14,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from psmscene.camera import backproject
-from psmscene.clutter import ClutterMap, ClutterRegion
+from psmscene.clutter import ClutterMap
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
 from psmscene.frames import (
     CameraIntrinsics,
+    ClutterRegion,
     Frame,
     FrameFeatures,
     GroundPlane,

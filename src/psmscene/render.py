@@ -18,8 +18,15 @@ import numpy as np
 
 from psmscene.camera import cached_pixel_rays
 from psmscene.config import OutputConfig
-from psmscene.frames import CameraIntrinsics, FrameFeatures, PixelKind
-from psmscene.io.labels import CLUTTER, GROUND, UNLABELLED, WALL_BASE
+from psmscene.frames import (
+    CLUTTER,
+    GROUND,
+    UNLABELLED,
+    WALL_BASE,
+    CameraIntrinsics,
+    FrameFeatures,
+    PixelKind,
+)
 from psmscene.psm.model import EndpointType, PSMHypothesis
 
 

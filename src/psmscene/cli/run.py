@@ -87,7 +87,7 @@ class Progress:
 
 
 def run(args: argparse.Namespace) -> int:
-    from psmscene.evaluate import score_sequence
+    from psmscene.evaluation import score_sequence
     from psmscene.interpret import STAGES, Interpreter
     from psmscene.io.interpretation import interpretation_dict, write_clutter, write_interpretation
     from psmscene.io.sequence import open_sequence
@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     )
     metrics = None
     if seq.gt_dir is not None:
-        from psmscene.evaluate import write_metrics
+        from psmscene.evaluation import write_metrics
 
         metrics = score_sequence(
             [p.stem for p in seq.pairs[:total]],

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from psmscene.errors import ConfigError, InputError
-from psmscene.evaluate import Metrics, score_sequence, sequence_stems, write_metrics
+from psmscene.evaluation import Metrics, score_sequence, sequence_stems, write_metrics
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:

@@ -155,7 +155,7 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
     if groundtruth is None:
         lines.append("ATE                 - (no groundtruth.txt)")
     else:
-        from psmscene.ate import absolute_trajectory_error
+        from psmscene.evaluation import absolute_trajectory_error
 
         try:
             reference = read_tum_trajectory(groundtruth)

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from psmscene.clutter import ClutterRegion
-from psmscene.frames import GroundPlane
+from psmscene.frames import ClutterRegion, GroundPlane
 from psmscene.io.atomic import write_json_atomic
 from psmscene.io.ply import write_ply
-from psmscene.psm.model import PSMHypothesis, walls_to_json
+from psmscene.io.psm_json import walls_to_json
+from psmscene.psm.model import PSMHypothesis
 
 
 def interpretation_dict(

@@ -1,4 +1,4 @@
-"""uint16 label PNGs (CONTRACT.md section 2): 0 unlabelled, 1 ground, 2 clutter, 100+k wall k."""
+"""uint16 label PNG I/O (CONTRACT.md section 2); the label values are in :mod:`psmscene.frames`."""
 
 from __future__ import annotations
 
@@ -8,14 +8,6 @@ import cv2
 import numpy as np
 
 from psmscene.errors import InputError
-from psmscene.frames import (  # noqa: F401  (re-exported until every caller imports frames)
-    CLUTTER,
-    GROUND,
-    MAX_WALL_ID,
-    UNLABELLED,
-    WALL_BASE,
-    wall_label,
-)
 from psmscene.io.atomic import write_bytes_atomic
 
 

@@ -1,6 +1,6 @@
 """Planar Semantic Model hypotheses and their clutter-aware test (paper II-C, II-G, appendix).
 
-* :mod:`psmscene.psm.model` -- walls, segments, typed endpoints, hypotheses, JSON, validity;
+* :mod:`psmscene.psm.model` -- walls, segments, typed endpoints, hypotheses, validity;
 * :mod:`psmscene.psm.visibility` -- which walls a pose sees (|M_i|_t of eq. 8);
 * :mod:`psmscene.psm.explain` -- the appendix's explanation metrics;
 * :mod:`psmscene.psm.likelihood` -- equations 4-8 and the Bayesian update.
@@ -34,8 +34,6 @@ from psmscene.psm.model import (
     WallSegment,
     is_physically_valid,
     validity_problems,
-    walls_from_json,
-    walls_to_json,
 )
 from psmscene.psm.visibility import VisibleWalls, visible_from_pose, visible_walls
 
@@ -66,6 +64,4 @@ __all__ = [
     "validity_problems",
     "visible_from_pose",
     "visible_walls",
-    "walls_from_json",
-    "walls_to_json",
 ]

@@ -11,9 +11,7 @@ segments. A segment is two endpoints, each stored by its along-line coordinate `
   an EKF with variance ``var`` (paper II-E);
 * ``indefinite``: the end has not been observed; the wall may continue beyond it.
 
-The JSON form is CONTRACT.md section 2 (``interpretation.json`` and ``gt/psm.json``), with
-optional extra keys ``cov``, ``start_var``/``end_var`` and ``start_partner``/``end_partner``
-so that a model round-trips exactly; readers that do not know them ignore them.
+The JSON form (CONTRACT.md section 2) is written and read by :mod:`psmscene.io.psm_json`.
 """
 
 from __future__ import annotations
@@ -21,12 +19,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
 
 import numpy as np
 
 from psmscene.config import VisibilityConfig
-from psmscene.errors import InputError
 from psmscene.geometry import (
     along_line,
     intersect_lines,
@@ -254,145 +250,6 @@ class PSMHypothesis:
                     e.t = float(along_line(w.alpha, w.d, x))
                     n += 1
         return n
-
-
-# ----------------------------------------------------------------------------- JSON
-
-
-def walls_to_json(walls: list[Wall]) -> list[dict[str, Any]]:
-    """The ``walls`` list of interpretation.json (CONTRACT.md section 2)."""
-    out: list[dict[str, Any]] = []
-    for w in walls:
-        segs = []
-        for s in w.segments:
-            p0 = w.point(s.start.t)
-            p1 = w.point(s.end.t)
-            seg: dict[str, Any] = {
-                "start": [float(p0[0]), float(p0[1])],
-                "start_type": s.start.type.value,
-                "end": [float(p1[0]), float(p1[1])],
-                "end_type": s.end.type.value,
-                "start_var": float(s.start.var),
-                "end_var": float(s.end.var),
-            }
-            if s.start.partner is not None:
-                seg["start_partner"] = int(s.start.partner)
-            if s.end.partner is not None:
-                seg["end_partner"] = int(s.end.partner)
-            segs.append(seg)
-        out.append(
-            {
-                "id": int(w.id),
-                "alpha": float(w.alpha),
-                "d": float(w.d),
-                "segments": segs,
-                "cov": np.asarray(w.cov, dtype=float).tolist(),
-            }
-        )
-    return out
-
-
-def _num(value: Any, where: str, source: str | None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(source, f"{where} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _point(value: Any, where: str, source: str | None) -> np.ndarray:
-    if not isinstance(value, list) or len(value) != 2:
-        raise InputError(source, f"{where} must be [x, y], got {value!r}")
-    return np.array([_num(value[0], where, source), _num(value[1], where, source)])
-
-
-def _etype(value: Any, where: str, source: str | None) -> EndpointType:
-    try:
-        return EndpointType(value)
-    except ValueError:
-        raise InputError(
-            source, f"{where} must be dihedral, occluding or indefinite, got {value!r}"
-        ) from None
-
-
-def walls_from_json(data: Any, source: str | None = None) -> list[Wall]:
-    """Walls from the ``walls`` list of interpretation.json or gt/psm.json.
-
-    (alpha, d) are normalised; each segment's points are projected on the line, and a
-    segment given end-first is turned round (types follow their points). A dihedral
-    endpoint without ``*_partner`` takes the other wall whose line passes within
-    PARTNER_TOLERANCE of it (nearest), else None. Malformed content raises
-    InputError(source, problem).
-    """
-    if not isinstance(data, list):
-        raise InputError(source, f"'walls' must be a list, got {type(data).__name__}")
-    walls: list[Wall] = []
-    inferred: list[tuple[Wall, Endpoint, np.ndarray]] = []
-    for i, item in enumerate(data):
-        where = f"walls[{i}]"
-        if not isinstance(item, dict):
-            raise InputError(source, f"{where} must be an object")
-        for key in ("id", "alpha", "d", "segments"):
-            if key not in item:
-                raise InputError(source, f"{where}: missing '{key}'")
-        wid = item["id"]
-        if isinstance(wid, bool) or not isinstance(wid, int) or not 0 <= wid < 65000:
-            raise InputError(source, f"{where}.id must be an integer in [0, 65000), got {wid!r}")
-        alpha, d = normalize_line(
-            _num(item["alpha"], f"{where}.alpha", source), _num(item["d"], f"{where}.d", source)
-        )
-        cov = np.zeros((2, 2))
-        if "cov" in item:
-            try:
-                cov = np.asarray(item["cov"], dtype=float).reshape(2, 2)
-            except (ValueError, TypeError):
-                raise InputError(source, f"{where}.cov must be a 2x2 list") from None
-        if not isinstance(item["segments"], list):
-            raise InputError(source, f"{where}.segments must be a list")
-        segments: list[WallSegment] = []
-        pending: list[tuple[Endpoint, np.ndarray]] = []
-        for j, sd in enumerate(item["segments"]):
-            sw = f"{where}.segments[{j}]"
-            if not isinstance(sd, dict):
-                raise InputError(source, f"{sw} must be an object")
-            ends = []
-            for side in ("start", "end"):
-                if side not in sd or f"{side}_type" not in sd:
-                    raise InputError(source, f"{sw}: missing '{side}' or '{side}_type'")
-                p = _point(sd[side], f"{sw}.{side}", source)
-                etype = _etype(sd[f"{side}_type"], f"{sw}.{side}_type", source)
-                var = _num(sd.get(f"{side}_var", 0.0), f"{sw}.{side}_var", source)
-                partner = sd.get(f"{side}_partner")
-                if partner is not None and (
-                    isinstance(partner, bool) or not isinstance(partner, int)
-                ):
-                    raise InputError(source, f"{sw}.{side}_partner must be a wall id")
-                e = Endpoint(float(along_line(alpha, d, p)), etype, var, partner)
-                ends.append((e, p))
-            (e0, p0), (e1, p1) = ends
-            if e0.t > e1.t:
-                (e0, p0), (e1, p1) = (e1, p1), (e0, p0)
-            segments.append(WallSegment(e0, e1))
-            pending.extend((e, p) for e, p in ((e0, p0), (e1, p1)))
-        segments.sort(key=lambda s: s.start.t)
-        wall = Wall(int(wid), alpha, d, cov, segments)
-        inferred.extend(
-            (wall, e, p)
-            for e, p in pending
-            if e.type is EndpointType.DIHEDRAL and e.partner is None
-        )
-        walls.append(wall)
-    ids = [w.id for w in walls]
-    if len(set(ids)) != len(ids):
-        raise InputError(source, f"wall ids must be unique, got {ids}")
-    for wall, e, p in inferred:
-        best, best_dist = None, PARTNER_TOLERANCE
-        for other in walls:
-            if other is wall:
-                continue
-            dist = abs(p[0] * math.cos(other.alpha) + p[1] * math.sin(other.alpha) - other.d)
-            if dist <= best_dist:
-                best, best_dist = other.id, dist
-        e.partner = best
-    return walls
 
 
 # ------------------------------------------------------------------ physical validity

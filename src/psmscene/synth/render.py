@@ -19,8 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psmscene.camera import pixel_rays
-from psmscene.frames import CameraIntrinsics
-from psmscene.io.labels import CLUTTER, GROUND, wall_label
+from psmscene.frames import CLUTTER, GROUND, CameraIntrinsics, wall_label
 from psmscene.synth.world import Box, Cylinder, World
 
 # surface kinds

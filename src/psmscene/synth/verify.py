@@ -29,6 +29,7 @@ import numpy as np
 
 from psmscene.errors import InputError
 from psmscene.io.labels import read_label_png
+from psmscene.io.psm_json import read_psm_document
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
 from psmscene.synth.sensor import SensorModel
@@ -149,7 +150,7 @@ def verify_sequence(path: str | Path, frames: list[int] | None = None) -> TruthR
     root = Path(path)
     cam = _read_json(root / "camera.json")
     mount = _read_json(root / "gt" / "mount.json")
-    psm = _read_json(root / "gt" / "psm.json")
+    psm = read_psm_document(root / "gt" / "psm.json")
     world = _read_json(root / "gt" / "world.json")
     meta = _read_json(root / "gt" / "synth.json")
     sensor = _sensor_from(meta)

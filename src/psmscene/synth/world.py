@@ -26,6 +26,7 @@ import numpy as np
 
 from psmscene.frames import GroundPlane
 from psmscene.geometry import Pose2, along_line, line_through, signed_distance, transform_line
+from psmscene.io.psm_json import segment_json, wall_json
 
 EndpointType = Literal["dihedral", "occluding", "indefinite"]
 ENDPOINT_TYPES: tuple[str, ...] = ("dihedral", "occluding", "indefinite")
@@ -116,21 +117,9 @@ class Wall:
         return replace(w, alpha=alpha, d=d)
 
     def to_json(self) -> dict[str, Any]:
-        """The interpretation.json form (CONTRACT.md section 2)."""
-        return {
-            "id": self.id,
-            "alpha": self.alpha,
-            "d": self.d,
-            "segments": [
-                {
-                    "start": list(s.start),
-                    "start_type": s.start_type,
-                    "end": list(s.end),
-                    "end_type": s.end_type,
-                }
-                for s in self.segments
-            ],
-        }
+        """The interpretation.json form (CONTRACT.md section 2), by :mod:`psmscene.io.psm_json`."""
+        segments = [segment_json(s.start, s.start_type, s.end, s.end_type) for s in self.segments]
+        return wall_json(self.id, self.alpha, self.d, segments)
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,8 +34,9 @@ import cv2
 import numpy as np
 
 from psmscene.errors import ConfigError, InputError
+from psmscene.frames import CLUTTER
 from psmscene.io.atomic import write_json_atomic, write_text_atomic
-from psmscene.io.labels import CLUTTER, write_label_png
+from psmscene.io.labels import write_label_png
 from psmscene.io.trajectory import write_tum_trajectory
 from psmscene.synth.frame import Synthesizer
 from psmscene.synth.scenes import Scene, get_scene

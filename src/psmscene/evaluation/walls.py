@@ -9,17 +9,14 @@ first moved by the planar part (yaw and x-y translation) of the trajectory align
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from psmscene.errors import InputError
 from psmscene.geometry import Pose2, angle_difference, signed_distance, transform_line
-from psmscene.psm.model import Wall, walls_from_json
+from psmscene.psm.model import Wall
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,24 +77,3 @@ def compare_walls(
         else:
             out.append(WallMatch(t.id, best[2], best[1], best[0]))
     return out
-
-
-def read_walls(path: Path) -> tuple[list[Wall], set[int] | None]:
-    """Walls of an interpretation.json or gt/psm.json, and the ids the camera observed (gt
-    files that carry ``observed_pixels``), else None."""
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"not valid JSON: {exc.msg}") from None
-    if not isinstance(doc, dict) or "walls" not in doc:
-        raise InputError(path, "has no 'walls' list")
-    walls = walls_from_json(doc["walls"], str(path))
-    seen = {
-        int(w["id"])
-        for w in doc["walls"]
-        if isinstance(w, dict) and w.get("observed_pixels", 1) > 0
-    }
-    has_counts = any(isinstance(w, dict) and "observed_pixels" in w for w in doc["walls"])
-    return walls, (seen if has_counts else None)

@@ -22,14 +22,16 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from psmscene.ate import AteResult, absolute_trajectory_error, pooled_ate
 from psmscene.errors import ConfigError, InputError, PsmSceneError
+from psmscene.evaluation.ate import AteResult, absolute_trajectory_error, pooled_ate
+from psmscene.evaluation.walls import WallMatch, compare_walls
+from psmscene.frames import CLUTTER, UNLABELLED, WALL_BASE
 from psmscene.io.atomic import write_json_atomic
-from psmscene.io.labels import CLUTTER, UNLABELLED, WALL_BASE, read_label_png
+from psmscene.io.labels import read_label_png
+from psmscene.io.psm_json import read_walls
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
 from psmscene.psm.model import Wall
-from psmscene.wallscore import WallMatch, compare_walls, read_walls
 
 _NVALUES = 1 << 16  # uint16 label values
 
