@@ -9,30 +9,23 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from psmscene.camera import backproject
 from psmscene.clutter import ClutterMap
 from psmscene.config import Config
-from psmscene.features.extract import extract_features
 from psmscene.frames import (
-    CameraIntrinsics,
     ClutterRegion,
     Frame,
     FrameFeatures,
     GroundPlane,
     PoseEstimate,
-    VerticalPlaneFeature,
-    world_from_camera,
 )
-from psmscene.geometry import transform_points
-from psmscene.ground import GroundEstimator
-from psmscene.pose import PoseTracker
+from psmscene.perceive import Percept, Perception
 from psmscene.psm.filter import FilterStep, HypothesisFilter
 from psmscene.psm.floormap import FloorMap
-from psmscene.psm.freespace import FreeSpaceProfile, build_profile
+from psmscene.psm.freespace import FreeSpaceProfile
 from psmscene.psm.model import PSMHypothesis
 from psmscene.render import label_images, project_model
 
@@ -78,102 +71,31 @@ class Interpretation:
     clutter: list[ClutterRegion]
 
 
-def annotate_vertical_extent(
-    vertical: list[VerticalPlaneFeature], cam_to_world: np.ndarray, camera: CameraIntrinsics
-) -> None:
-    """Set each feature's ``top`` (highest point) and ``visible_top``: the height at which the
-    image's top row cuts the vertical line over the feature's centre (solved in closed form:
-    the image row of a world point is a ratio of linear functions of its height)."""
-    r = cam_to_world[:3, :3]
-    o = cam_to_world[:3, 3]
-    up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
-    den = camera.fy * up[1] + camera.cy * up[2]
-    for f in vertical:
-        z = f.points[:, 2]
-        k = int(0.98 * (len(z) - 1))
-        f.top = float(np.partition(z, k)[k]) if len(z) else math.nan  # 98th percentile
-        tops = []
-        for c in (f.start, f.end):
-            base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
-            # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
-            h = -(camera.fy * base[1] + camera.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
-            tops.append(h if h > 0 else math.inf)
-        f.visible_top = float(min(tops))
-
-
-@dataclass(slots=True)
-class Percept:
-    """What stage 1 of a frame found: the input to the hypothesis stage."""
-
-    frame: Frame  # depth limited to grid.max_depth
-    ground: GroundPlane
-    pose: PoseEstimate
-    world_from_camera: np.ndarray
-    features: FrameFeatures
-    profile: FreeSpaceProfile
-    floor_xy: np.ndarray  # (N, 2) world map points of the ground seen in this frame
-    timings: dict[str, float]
-
-
 class Interpreter:
     """On-line interpretation of an RGB-D stream (paper II and III)."""
 
     def __init__(
-        self,
-        config: Config | None = None,
-        seed: int = 0,
-        clock: Callable[[], float] = time.perf_counter,
+        self, config: Config | None = None, clock: Callable[[], float] = time.perf_counter
     ) -> None:
         """``clock`` times the stages (FrameResult.timings): wall-clock by default;
-        ``time.thread_time`` gives CPU time, robust to other load on a shared machine."""
+        ``time.thread_time`` gives CPU time, robust to other load on a shared machine. The
+        only source of randomness is seeded by ``config.features.jlinkage_seed``."""
         self.cfg = config or Config()
         self.clock = clock
-        stride = self.cfg.grid.stride
-        self.ground = GroundEstimator(self.cfg.ground, stride)
-        self.pose = PoseTracker(self.cfg.pose)
+        self.perception = Perception(self.cfg, clock)
         self.filter = HypothesisFilter(self.cfg)
         self.clutter = ClutterMap(self.cfg.output.clutter_voxel)
         fs = self.cfg.freespace
         self.floor = FloorMap(fs.floor_cell, fs.floor_min_count)
-        self.rng = np.random.default_rng(seed)
         self.frames = 0
         self.last: FrameResult | None = None
 
     def perceive(self, frame: Frame) -> Percept:
-        """Stage 1 of a frame: ground, pose, features and the free-space profile (paper II-A,
-        II-B, II-D). Depends only on earlier frames' stage 1, so in the pipelined mode it
-        runs for frame t+1 while :meth:`interpret` works on frame t."""
-        cfg = self.cfg
-        stride = cfg.grid.stride
-        timings: dict[str, float] = {}
-        t0 = self.clock()
-        if cfg.grid.max_depth > 0:
-            far = frame.depth > cfg.grid.max_depth
-            if far.any():
-                frame = replace(frame, depth=np.where(far, np.float32(0), frame.depth))
-        points = backproject(frame.depth, frame.camera, stride)
-        valid = points[..., 2] > 0
-        t1 = self.clock()
-        timings["backproject"] = t1 - t0
-        ground = self.ground.estimate(frame, points)
-        t2 = self.clock()
-        timings["ground"] = t2 - t1
-        pose = self.pose.track(frame, ground, points)
-        t3 = self.clock()
-        timings["pose"] = t3 - t2
-        cam_to_world = world_from_camera(ground, pose.pose)
-        features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
-        annotate_vertical_extent(features.vertical, cam_to_world, frame.camera)
-        k = cfg.freespace.point_stride
-        world_pts = transform_points(cam_to_world, points[::k, ::k][valid[::k, ::k]])
-        heading = pose.pose.theta
-        fov = frame.camera.horizontal_fov
-        profile = build_profile(world_pts, cam_to_world[:2, 3], heading, fov, cfg.freespace)
-        fk = cfg.freespace.floor_stride
-        floor_pts = points[::fk, ::fk][ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
-        floor_xy = transform_points(cam_to_world, floor_pts)[:, :2]
-        timings["features"] = self.clock() - t3
-        return Percept(frame, ground, pose, cam_to_world, features, profile, floor_xy, timings)
+        """Stage 1 of a frame (:meth:`psmscene.perceive.Perception.perceive`: ground, pose,
+        features, free space; paper II-A, II-B, II-D). Depends only on earlier frames' stage
+        1, so in the pipelined mode it runs for frame t+1 while :meth:`interpret` works on
+        frame t."""
+        return self.perception.perceive(frame)
 
     def interpret(self, p: Percept, labels: bool = False) -> FrameResult:
         """Stage 2 of a frame: refine, generate and test the hypotheses (paper II-E-G), the

@@ -1,41 +1,40 @@
-"""The two-core pipelined mode: a second process reads and perceives frame t+1 (decoding,
-ground, pose, features: :meth:`Interpreter.perceive`) while this process interprets frame t
-(hypotheses, clutter, labels: :meth:`Interpreter.interpret`).
+"""The two-core pipelined mode: a second process perceives frame t+1 (decoding, ground, pose,
+features: :class:`psmscene.perceive.Perception`) while this process interprets frame t
+(hypotheses, clutter, labels: :meth:`Interpreter.interpret`) (paper Fig. 1).
 
 Stage 1 of a frame depends only on the stage 1 of earlier frames, and stage 2 only on
 stage 1's output, so splitting them gives results identical to the sequential run. A
 process, not a thread, because most of stage 1 holds Python's global interpreter lock.
-The colour image is not sent back: stage 2 never reads it.
+The frames are any iterable (an opened sequence, a generator, a camera driver): the child
+is forked and iterates it, so it is never pickled. Where ``fork`` is not available the
+frames are processed sequentially in this process (same results). The colour image is not
+sent back: stage 2 never reads it.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from psmscene.config import Config
-from psmscene.interpret import FrameResult, Interpreter, Percept
+from psmscene.frames import Frame
+from psmscene.interpret import FrameResult, Interpreter
+from psmscene.perceive import Percept, Perception
 
 _DONE = "done"
 
 
 def _worker(
-    seq_path: Path, camera: Any, cfg: Config, total: int, queue: Any, seed: int
+    frames: Iterable[Frame], cfg: Config, queue: Any
 ) -> None:  # pragma: no cover - runs in the child process
-    from psmscene.io.sequence import open_sequence
-
     try:
-        seq = open_sequence(seq_path, camera=camera)
-        interp = Interpreter(cfg, seed=seed)
-        for frame in seq:
-            if frame.index >= total:
-                break
-            p = interp.perceive(frame)
+        perception = Perception(cfg)
+        for frame in frames:
+            p = perception.perceive(frame)
             p.frame = replace(p.frame, rgb=np.zeros((0, 0, 3), dtype=np.uint8))
             queue.put(p)
         queue.put(_DONE)
@@ -44,22 +43,19 @@ def _worker(
 
 
 def run_pipelined(
-    seq_path: Path,
+    frames: Iterable[Frame],
     cfg: Config,
-    total: int,
     labels: Callable[[int], bool],
-    camera: Any = None,
-    seed: int = 0,
     depth: int = 3,
 ) -> tuple[Interpreter, Iterator[FrameResult]]:
-    """The interpreter of stage 2 and an iterator over the results of the frames of
-    ``seq_path`` up to ``total``, computed with a second process for stage 1."""
-    interp = Interpreter(cfg, seed=seed)
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+    """The interpreter of stage 2 and an iterator over the results of ``frames``, stage 1
+    computed in a forked second process; ``labels(index)`` says which frames get labels."""
+    interp = Interpreter(cfg)
+    if "fork" not in mp.get_all_start_methods():
+        return interp, interp.run(frames, lambda f: labels(f.index))
+    ctx = mp.get_context("fork")
     queue = ctx.Queue(maxsize=depth)
-    proc = ctx.Process(
-        target=_worker, args=(Path(seq_path), camera, cfg, total, queue, seed), daemon=True
-    )
+    proc = ctx.Process(target=_worker, args=(frames, cfg, queue), daemon=True)
 
     def results() -> Iterator[FrameResult]:
         proc.start()

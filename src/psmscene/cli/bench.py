@@ -1,7 +1,8 @@
 """`psmscene bench [SEQ ...]`: per-stage timing of the pipeline, one core, JSON to compare.
 
 For every sequence (default: the five built-in synthetic scenes, rendered and cached on
-first use) it runs the whole pipeline frame by frame, on one thread, labels painted every
+first use) it runs the whole pipeline frame by frame (:class:`psmscene.interpret.Interpreter`, whose
+stage 1 is :class:`psmscene.perceive.Perception`), on one thread, labels painted every
 ``--label-every`` frames as `psmscene run` does, and reports per stage the median and 95th
 percentile milliseconds per frame, frames per second end to end (decoding included), the
 hypothesis count, peak memory and the machine. ``--json PATH`` writes the same as JSON.
@@ -22,6 +23,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+from psmscene.cli.common import add_config_option, load_config  # noqa: E402
+
 SCENES = ("corner", "lab", "corridor", "intersection", "empty_room")
 STAGES = ("decode", "backproject", "ground", "pose", "features", "hypotheses", "labels")
 
@@ -37,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, default=None, help="at most N frames per sequence")
     p.add_argument("--label-every", type=int, default=10, help="paint labels every N frames")
     p.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
-    p.add_argument("--config", type=Path, default=None, help="TOML configuration")
+    add_config_option(p)
     p.add_argument(
         "--pipelined",
         action="store_true",
@@ -120,7 +123,8 @@ def bench_pipelined(path: Path, cfg: Any, frames: int | None, label_every: int) 
         pass
     sequential = n / (time.perf_counter() - start)
     start = time.perf_counter()
-    _, results = run_pipelined(path, cfg, n, lambda i: i % label_every == 0)
+    frames = (seq.read(i) for i in range(n))
+    _, results = run_pipelined(frames, cfg, lambda i: i % label_every == 0)
     count = sum(1 for _ in results)
     pipelined = count / (time.perf_counter() - start)
     return {
@@ -148,8 +152,6 @@ def machine() -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     import cv2
 
-    from psmscene.config import Config
-
     cv2.setNumThreads(1)
     try:
         import numba
@@ -157,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
         numba.set_num_threads(1)
     except (ImportError, ValueError):
         pass
-    cfg = Config.load(args.config) if args.config else Config()
+    cfg = load_config(args.config)
     seqs: list[Path] = list(args.seqs)
     if not seqs:
         from psmscene.synth.cache import cached_scene

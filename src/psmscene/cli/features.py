@@ -1,9 +1,9 @@
 """``psmscene features SEQ --frame STEM --out DIR``: the features of one frame (paper Fig. 3).
 
-Runs the ground stage (:class:`psmscene.ground.GroundEstimator`) over the ``--warmup``
-frames before STEM and STEM itself (its temporal filter needs a few frames), then
-:func:`psmscene.features.extract.extract_features` on STEM with the robot pose set to the
-identity: the features are in **the frame's own local frame** (ground plane z = 0, x along
+Runs the ground stage of :class:`psmscene.perceive.Perception` (the stage-1 path of
+``psmscene run``, depth limited to ``grid.max_depth``) over the ``--warmup`` frames before
+STEM and STEM itself (its temporal filter needs a few frames), then its features on STEM
+with the robot pose set to the identity: the features are in **the frame's own local frame** (ground plane z = 0, x along
 the camera's forward direction, origin under the camera), not in a world frame. Writes
 ``DIR/features_STEM.png`` with three panels, like the paper's Fig. 3:
 
@@ -20,20 +20,25 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from psmscene.camera import backproject
+from psmscene.cli.common import (
+    add_camera_option,
+    add_config_option,
+    load_config,
+    require_at_least,
+)
 from psmscene.config import Config
-from psmscene.errors import ConfigError, InputError
-from psmscene.features.extract import extract_features
-from psmscene.frames import Frame, FrameFeatures, GroundPlane, PixelKind
+from psmscene.errors import InputError
+from psmscene.frames import Frame, FrameFeatures, GroundPlane, PixelKind, world_from_camera
 from psmscene.geometry import Pose2, transform_points
-from psmscene.ground import GroundEstimator
 from psmscene.io.atomic import atomic_path
 from psmscene.io.sequence import RGBDSequence, open_sequence
+from psmscene.perceive import Perception
 
 DEFAULT_WARMUP = 10  # frames of ground filtering before STEM
 MAX_PLOT_POINTS = 40_000  # map points drawn per panel (random subset, seeded)
@@ -55,10 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("seq", metavar="SEQ", help="TUM-layout sequence folder")
     p.add_argument("--frame", required=True, metavar="STEM", help="stem of the frame to show")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--camera", metavar="CAM", help="fr1, fr2, fr3 or a camera.json (default SEQ/camera.json)"
-    )
-    p.add_argument("--config", metavar="TOML", help="configuration file (default: paper values)")
+    add_camera_option(p)
+    add_config_option(p)
     p.add_argument(
         "--warmup",
         type=int,
@@ -66,7 +69,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="N",
         help=f"frames before STEM run through the ground filter first (default {DEFAULT_WARMUP})",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of J-linkage's sampler (default 0)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of J-linkage's sampler (overrides features.jlinkage_seed)",
+    )
     return p
 
 
@@ -82,22 +90,17 @@ def find_stem(seq: RGBDSequence, stem: str) -> int:
 
 
 def frame_features(
-    seq: RGBDSequence, index: int, cfg: Config, warmup: int, seed: int = 0
+    seq: RGBDSequence, index: int, cfg: Config, warmup: int
 ) -> tuple[Frame, GroundPlane, np.ndarray, FrameFeatures]:
-    """(frame, ground, working-grid points, features) of frame ``index``, pose = identity."""
-    stride = cfg.grid.stride
-    estimator = GroundEstimator(cfg.ground, stride)
+    """(frame, ground, working-grid points, features) of frame ``index``, pose = identity:
+    the ground and features of :class:`psmscene.perceive.Perception`, as ``run`` has them."""
+    perception = Perception(cfg)
     for frame in seq.frames(range(max(0, index - warmup), index)):
-        estimator.estimate(frame)
-    frame = seq.read(index)
-    points = backproject(frame.depth, frame.camera, stride)
-    ground = estimator.estimate(frame, points)
-    valid = points[..., 2] > 0
-    world_from_camera = Pose2.identity().matrix4() @ ground.local_from_camera
-    feats = extract_features(
-        points, valid, ground, world_from_camera, cfg, np.random.default_rng(seed)
-    )
-    return frame, ground, points, feats
+        perception.locate(frame)
+    located = perception.locate(seq.read(index))
+    local = world_from_camera(located.ground, Pose2.identity())
+    feats = perception.features(located, local)
+    return located.frame, located.ground, located.points, feats
 
 
 def _palette(n: int, offset: int = 0) -> np.ndarray:
@@ -130,85 +133,91 @@ def kind_image(feats: FrameFeatures) -> np.ndarray:
     return out
 
 
-def render_figure(
-    frame: Frame, ground: GroundPlane, points: np.ndarray, feats: FrameFeatures, title: str
-) -> Any:
-    """The three-panel matplotlib Figure (Agg canvas, no pyplot state)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+@dataclass(slots=True)
+class _MapView:
+    """The map points drawn in panels (a) and (b) and the axes' common extent."""
 
-    fig = Figure(figsize=(18, 6.4), dpi=100)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1, 1, 1.25]})
-    fig.suptitle(title, fontsize=11)
-    kind = feats.pixel_kind
-    fid = feats.pixel_feature
-    local = transform_points(ground.local_from_camera, points.astype(np.float64))
-    rng = np.random.default_rng(0)
-    vcol = _palette(len(feats.vertical))
-    pcol = _palette(len(feats.point_sets), offset=len(feats.vertical))
-    map_px = (kind == PixelKind.VERTICAL) | (kind == PixelKind.POINT_SET)
-    map_px |= kind == PixelKind.NOISE
-    sel = np.flatnonzero(map_px.ravel())
-    if sel.size > MAX_PLOT_POINTS:
-        sel = np.sort(rng.choice(sel, MAX_PLOT_POINTS, replace=False))
-    xy = local.reshape(-1, 3)[sel, :2]
-    k = kind.ravel()[sel]
-    f = fid.ravel()[sel]
-    fov = 0.5 * frame.camera.horizontal_fov
-    reach = float(np.percentile(np.hypot(xy[:, 0], xy[:, 1]), 99)) if xy.size else 3.0
-    # robust limits: far stray readings must not shrink the picture
-    if xy.size:
-        lo = np.minimum(np.percentile(xy, 0.5, axis=0), 0.0)
-        hi = np.maximum(np.percentile(xy, 99.5, axis=0), 0.0)
-    else:
-        lo, hi = np.array([0.0, -1.0]), np.array([2.0, 1.0])
-    pad = 0.05 * float(np.max(hi - lo)) + 0.1
+    xy: np.ndarray  # (n, 2) local map points (a seeded random subset)
+    kind: np.ndarray  # (n,) PixelKind of each
+    feature: np.ndarray  # (n,) feature index of each
+    lo: np.ndarray  # (2,) lower axis limits before padding
+    hi: np.ndarray
+    pad: float
+    reach: float  # radius of the field-of-view rays
+    half_fov: float
 
-    def map_axes(ax: Any, name: str) -> None:
+    @staticmethod
+    def of(frame: Frame, ground: GroundPlane, points: np.ndarray, feats: FrameFeatures) -> _MapView:
+        kind = feats.pixel_kind
+        local = transform_points(ground.local_from_camera, points.astype(np.float64))
+        map_px = (kind == PixelKind.VERTICAL) | (kind == PixelKind.POINT_SET)
+        map_px |= kind == PixelKind.NOISE
+        sel = np.flatnonzero(map_px.ravel())
+        if sel.size > MAX_PLOT_POINTS:
+            sel = np.sort(np.random.default_rng(0).choice(sel, MAX_PLOT_POINTS, replace=False))
+        xy = local.reshape(-1, 3)[sel, :2]
+        reach = float(np.percentile(np.hypot(xy[:, 0], xy[:, 1]), 99)) if xy.size else 3.0
+        # robust limits: far stray readings must not shrink the picture
+        if xy.size:
+            lo = np.minimum(np.percentile(xy, 0.5, axis=0), 0.0)
+            hi = np.maximum(np.percentile(xy, 99.5, axis=0), 0.0)
+        else:
+            lo, hi = np.array([0.0, -1.0]), np.array([2.0, 1.0])
+        pad = 0.05 * float(np.max(hi - lo)) + 0.1
+        k = kind.ravel()[sel]
+        f = feats.pixel_feature.ravel()[sel]
+        return _MapView(xy, k, f, lo, hi, pad, reach, 0.5 * frame.camera.horizontal_fov)
+
+    def axes(self, ax: Any, name: str) -> None:
+        """Title, the camera's field of view and position, grid and limits of a map panel."""
         ax.set_title(name, fontsize=10)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m, forward)")
         ax.set_ylabel("y (m, left)")
+        fov, reach = self.half_fov, self.reach
         for s in (-1, 1):
             ax.plot([0, reach * math.cos(fov)], [0, s * reach * math.sin(fov)], ":", c="0.6")
         ax.plot(0, 0, marker="^", c="k", ms=8)
         ax.grid(alpha=0.3)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_xlim(self.lo[0] - self.pad, self.hi[0] + self.pad)
+        ax.set_ylim(self.lo[1] - self.pad, self.hi[1] + self.pad)
 
-    # (a) vertical-plane features
-    ax = axes[0]
-    colours = np.zeros((sel.size, 3))
-    vert = k == PixelKind.VERTICAL
+
+def _panel_vertical(ax: Any, view: _MapView, feats: FrameFeatures, vcol: np.ndarray) -> None:
+    """(a) the map points coloured by vertical-plane feature, each segment drawn over them."""
+    colours = np.zeros((view.xy.shape[0], 3))
+    vert = view.kind == PixelKind.VERTICAL
     if vert.any():
-        colours[vert] = vcol[f[vert]]
-    ax.scatter(xy[:, 0], xy[:, 1], s=0.6, c=colours, linewidths=0)
+        colours[vert] = vcol[view.feature[vert]]
+    ax.scatter(view.xy[:, 0], view.xy[:, 1], s=0.6, c=colours, linewidths=0)
     for i, v in enumerate(feats.vertical):
         ax.plot([v.start[0], v.end[0]], [v.start[1], v.end[1]], c=vcol[i], lw=3.0)
         ax.plot([v.start[0], v.end[0]], [v.start[1], v.end[1]], c="k", lw=0.8)
-    map_axes(ax, f"(a) {len(feats.vertical)} vertical-plane features (black: no feature)")
+    view.axes(ax, f"(a) {len(feats.vertical)} vertical-plane features (black: no feature)")
 
-    # (b) point-set features
-    ax = axes[1]
+
+def _panel_point_sets(ax: Any, view: _MapView, feats: FrameFeatures, pcol: np.ndarray) -> None:
+    """(b) the point-set features, noise grey, the vertical-plane segments for reference."""
+    xy, k = view.xy, view.kind
     for v in feats.vertical:
         ax.plot([v.start[0], v.end[0]], [v.start[1], v.end[1]], c="0.75", lw=2.0)
     noise = k == PixelKind.NOISE
     ax.scatter(xy[noise, 0], xy[noise, 1], s=0.6, c=[NOISE_RGB], linewidths=0)
     pset = k == PixelKind.POINT_SET
     if pset.any():
-        ax.scatter(xy[pset, 0], xy[pset, 1], s=0.8, c=pcol[f[pset]], linewidths=0)
+        ax.scatter(xy[pset, 0], xy[pset, 1], s=0.8, c=pcol[view.feature[pset]], linewidths=0)
     for i, c in enumerate(feats.point_sets):
         ax.plot(c.x, c.y, marker="x", c="k", ms=7, mew=2)
         ax.plot(c.x, c.y, marker="x", c=pcol[i], ms=5, mew=1)
-    map_axes(
+    view.axes(
         ax,
         f"(b) {len(feats.point_sets)} point-set features, "
         f"{feats.noise_clusters} noise clusters (grey)",
     )
 
-    # (c) pixels by kind
-    ax = axes[2]
+
+def _panel_pixels(ax: Any, frame: Frame, feats: FrameFeatures) -> None:
+    """(c) the image with each working-grid pixel coloured by its kind."""
     s = feats.stride
     over = kind_image(feats)
     over = np.repeat(np.repeat(over, s, axis=0), s, axis=1)[
@@ -221,20 +230,40 @@ def render_figure(
     ax.set_title(
         "(c) pixels: ground green, features their colour, noise grey, ceiling dark", fontsize=10
     )
+
+
+def render_figure(
+    frame: Frame, ground: GroundPlane, points: np.ndarray, feats: FrameFeatures, title: str
+) -> Any:
+    """The three-panel matplotlib Figure of the paper's Fig. 3 (Agg canvas, no pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(18, 6.4), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1, 1, 1.25]})
+    fig.suptitle(title, fontsize=11)
+    view = _MapView.of(frame, ground, points, feats)
+    vcol = _palette(len(feats.vertical))
+    pcol = _palette(len(feats.point_sets), offset=len(feats.vertical))
+    _panel_vertical(axes[0], view, feats, vcol)
+    _panel_point_sets(axes[1], view, feats, pcol)
+    _panel_pixels(axes[2], frame, feats)
     fig.tight_layout()
     return fig
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.warmup < 0:
-        raise ConfigError("--warmup", f"must be at least 0, got {args.warmup}")
-    cfg = Config.load(args.config) if args.config else Config()
+    require_at_least("--warmup", args.warmup, 0)
+    cfg = load_config(args.config)
+    if args.seed is not None:
+        cfg.features.jlinkage_seed = args.seed
     from psmscene.cli.info import warnings_to_stderr
 
     with warnings_to_stderr():
         seq = open_sequence(args.seq, camera=args.camera)
         index = find_stem(seq, args.frame)
-        frame, ground, points, feats = frame_features(seq, index, cfg, args.warmup, args.seed)
+        frame, ground, points, feats = frame_features(seq, index, cfg, args.warmup)
     measured = "measured" if ground.measured else "filtered (too little ground in view)"
     title = (
         f"{seq.path.name} frame {frame.stem} (#{index}) - local frame of this frame "

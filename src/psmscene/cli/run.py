@@ -6,15 +6,22 @@ import argparse
 import itertools
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from psmscene.cli.common import (
+    add_camera_option,
+    add_config_option,
+    add_quiet_option,
+    load_config,
+    require_at_least,
+)
 from psmscene.config import Config
-from psmscene.errors import ConfigError
-from psmscene.io.atomic import write_text_atomic
-from psmscene.io.labels import write_label_png
-from psmscene.io.trajectory import format_tum
+from psmscene.interpret import STAGES, FrameResult, Interpretation, Interpreter
+from psmscene.io.recorder import Recorder, Recording, Truth
+from psmscene.io.sequence import RGBDSequence, open_sequence
 from psmscene.presets import PRESETS, apply_preset
 
 
@@ -28,12 +35,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("seq", type=Path, help="sequence folder (TUM layout, CONTRACT.md section 1)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--label-every", type=int, default=None, help="write labels for i %% N == 0")
-    p.add_argument("--config", type=Path, help="TOML file overriding parameters")
+    add_config_option(p)
     p.add_argument("--preset", choices=sorted(PRESETS), help="likelihood preset (see README)")
     p.add_argument("--no-clutter", action="store_true", help="paper's ablation: no clutter concept")
-    p.add_argument("--camera", help="intrinsics preset fr1|fr2|fr3 or a camera.json")
+    add_camera_option(p)
     p.add_argument("--max-frames", type=int, default=None, help="stop after N frames")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    add_quiet_option(p, "no progress bar or summary")
     p.add_argument(
         "--pipelined",
         action="store_true",
@@ -44,14 +51,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def build_config(args: argparse.Namespace) -> Config:
-    cfg = Config.load(args.config) if args.config else Config()
+    """The run's configuration: --config, then --preset, --no-clutter and --label-every."""
+    cfg = load_config(args.config)
     if args.preset:
         apply_preset(cfg, args.preset)
     if args.no_clutter:
         cfg.likelihood.use_clutter = False
+    require_at_least("--label-every", args.label_every, 1)
     if args.label_every is not None:
-        if args.label_every < 1:
-            raise ConfigError("--label-every", "must be at least 1")
         cfg.output.label_every = args.label_every
     return cfg
 
@@ -86,119 +93,67 @@ class Progress:
             sys.stderr.write("\n")
 
 
-def run(args: argparse.Namespace) -> int:
-    from psmscene.evaluation import score_sequence
-    from psmscene.interpret import STAGES, Interpreter
-    from psmscene.io.interpretation import interpretation_dict, write_clutter, write_interpretation
-    from psmscene.io.sequence import open_sequence
-    from psmscene.mapplot import draw_map
-
-    cfg = build_config(args)
-    seq = open_sequence(args.seq, camera=args.camera)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "interpretation.json").unlink(missing_ok=True)  # present only when complete
+def _results(
+    args: argparse.Namespace, seq: RGBDSequence, cfg: Config, total: int
+) -> tuple[Interpreter, Iterator[FrameResult]]:
+    """The interpreter and its results over the first ``total`` frames (two cores with
+    ``--pipelined``; identical results)."""
     every = cfg.output.label_every
-    total = len(seq) if args.max_frames is None else min(len(seq), args.max_frames)
-    progress = Progress(total, not args.quiet)
-    stamps: list[float] = []
-    poses: list[np.ndarray] = []
-    stems: list[str] = []
-    timings: dict[str, list[float]] = {s: [] for s in STAGES}
-    path_xy: list[np.ndarray] = []
-    poor = predicted = fallbacks = 0
-    start = time.perf_counter()
+    frames = itertools.takewhile(lambda f: f.index < total, seq)
     if args.pipelined:
         from psmscene.pipeline import run_pipelined
 
-        interp, results = run_pipelined(
-            args.seq, cfg, total, lambda i: i % every == 0, camera=args.camera
-        )
-    else:
-        interp = Interpreter(cfg)
-        frames = itertools.takewhile(lambda f: f.index < total, seq)
-        results = interp.run(frames, lambda f: f.index % every == 0)
+        return run_pipelined(frames, cfg, lambda i: i % every == 0)
+    interp = Interpreter(cfg)
+    return interp, interp.run(frames, lambda f: f.index % every == 0)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = build_config(args)
+    seq = open_sequence(args.seq, camera=args.camera)
+    total = len(seq) if args.max_frames is None else min(len(seq), args.max_frames)
+    recorder = Recorder(args.out, cfg, name=seq.path.name)
+    progress = Progress(total, not args.quiet)
+    start = time.perf_counter()
+    interp, results = _results(args, seq, cfg, total)
     for result in results:
-        want = result.plane_labels is not None
-        stems.append(result.stem)
-        stamps.append(result.timestamp)
-        poses.append(result.world_from_camera)
-        path_xy.append(result.world_from_camera[:2, 3].copy())
-        for k, v in result.timings.items():
-            timings[k].append(v)
-        poor += result.pose.quality != "good"
-        predicted += result.pose.predicted
-        fallbacks += not result.ground.measured
-        if want and result.plane_labels is not None and result.scene_labels is not None:
-            write_label_png(out / "labels" / "plane" / f"{result.stem}.png", result.plane_labels)
-            write_label_png(out / "labels" / "scene" / f"{result.stem}.png", result.scene_labels)
-        progress.update(len(stems), result.hypotheses)
+        recorder.add(result)
+        progress.update(recorder.frames, result.hypotheses)
     progress.close()
     elapsed = time.perf_counter() - start
     final = interp.finish()
-    write_text_atomic(out / "trajectory.txt", format_tum(stamps, poses))
-    write_clutter(out, final.clutter)
-    clutter_pts = (
-        np.concatenate([r.points for r in final.clutter]) if final.clutter else np.zeros((0, 3))
-    )
-    draw_map(
-        out / "map.png",
-        final.model,
-        np.array(path_xy) if path_xy else np.zeros((0, 2)),
-        clutter_pts,
-        title=f"{seq.path.name}: {len(final.model.walls)} walls, {len(final.clutter)} clutter regions",
-    )
-    metrics = None
+    truth = None
     if seq.gt_dir is not None:
-        from psmscene.evaluation import write_metrics
-
-        metrics = score_sequence(
-            [p.stem for p in seq.pairs[:total]],
-            seq.gt_dir,
-            out,
-            every,
-            seq.groundtruth,
-            model_walls=final.model.walls,  # interpretation.json is written last
-        )
-        write_metrics(out / "metrics.json", metrics)
-    doc = interpretation_dict(
-        final.frames,
-        final.model,
-        final.ground,
-        final.clutter,
-        final.hypotheses,
-        final.posterior,
-        extra={
-            "trajectory": "trajectory.txt",
-            "label_every": every,
-            "skipped_frames": seq.skipped,
-            "use_clutter": cfg.likelihood.use_clutter,
-        },
-    )
-    write_interpretation(out / "interpretation.json", doc)
+        truth = Truth([p.stem for p in seq.pairs[:total]], seq.gt_dir, seq.groundtruth)
+    recording = recorder.close(final, seq.skipped, truth)
     if not args.quiet:
-        fps = len(stems) / max(elapsed, 1e-9)
-        print(f"psmscene run: {seq.path} -> {out}")
-        print(
-            f"  frames        {len(stems)} in {elapsed:.1f} s ({fps:.1f} fps), skipped {seq.skipped}"
-        )
-        stage_line = "  ".join(
-            f"{k} {1000 * float(np.median(v)):.1f}" for k, v in timings.items() if v
-        )
-        print(f"  median ms     {stage_line}")
-        print(
-            f"  model         {len(final.model.walls)} walls, posterior {final.posterior:.2f}, "
-            f"{final.hypotheses} hypotheses"
-        )
-        print(f"  clutter       {len(final.clutter)} regions, {len(clutter_pts)} voxels")
-        print(
-            f"  pose          {poor} poor frames, {predicted} predicted, {fallbacks} ground fall-backs"
-        )
-        if metrics is not None:
-            ate = "n/a" if metrics.ate_rmse is None else f"{100 * metrics.ate_rmse:.1f} cm"
-            print(
-                f"  scores        plane {100 * metrics.plane_accuracy:.2f} %  scene "
-                f"{100 * metrics.scene_accuracy:.2f} %  ATE {ate}  ({metrics.frames_scored} frames)"
-            )
-        print(f"  pictures      {out / 'map.png'}, labels in {out / 'labels'}")
+        print(format_summary(seq, recording, final, elapsed))
     return 0
+
+
+def format_summary(seq: RGBDSequence, rec: Recording, final: Interpretation, elapsed: float) -> str:
+    """The report printed at the end of ``psmscene run``."""
+    out = rec.out_dir
+    fps = rec.frames / max(elapsed, 1e-9)
+    stage_line = "  ".join(
+        f"{k} {1000 * float(np.median(rec.timings[k])):.1f}" for k in STAGES if rec.timings.get(k)
+    )
+    lines = [
+        f"psmscene run: {seq.path} -> {out}",
+        f"  frames        {rec.frames} in {elapsed:.1f} s ({fps:.1f} fps), skipped {seq.skipped}",
+        f"  median ms     {stage_line}",
+        f"  model         {len(final.model.walls)} walls, posterior {final.posterior:.2f}, "
+        f"{final.hypotheses} hypotheses",
+        f"  clutter       {len(final.clutter)} regions, {rec.clutter_points} voxels",
+        f"  pose          {rec.poor_poses} poor frames, {rec.predicted_poses} predicted, "
+        f"{rec.ground_fallbacks} ground fall-backs",
+    ]
+    metrics = rec.metrics
+    if metrics is not None:
+        ate = "n/a" if metrics.ate_rmse is None else f"{100 * metrics.ate_rmse:.1f} cm"
+        lines.append(
+            f"  scores        plane {100 * metrics.plane_accuracy:.2f} %  scene "
+            f"{100 * metrics.scene_accuracy:.2f} %  ATE {ate}  ({metrics.frames_scored} frames)"
+        )
+    lines.append(f"  pictures      {out / 'map.png'}, labels in {out / 'labels'}")
+    return "\n".join(lines)

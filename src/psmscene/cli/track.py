@@ -1,6 +1,9 @@
 """``psmscene track SEQ --out OUT``: ground plane + 3-DoF pose per frame (paper II-A, II-B).
 
-Writes ``OUT/trajectory.txt`` (camera-to-world, TUM format, readable by evo) and
+It is ``psmscene run`` without stage 2: the frames go through the same
+:class:`psmscene.perceive.Perception` (depth limited to ``grid.max_depth``, which
+``--max-depth`` overrides), so the trajectory is the one ``run`` writes. Writes
+``OUT/trajectory.txt`` (camera-to-world, TUM format, readable by evo) and
 ``OUT/track.csv`` (one row per frame: the ground plane found and how the pose was obtained),
 and prints a summary. ``SEQ/groundtruth.txt`` is never used by the tracking: when it exists
 it is read once, after the last frame, only to report the ATE of the result.
@@ -11,7 +14,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,13 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from psmscene.camera import backproject
+from psmscene.cli.common import add_config_option, add_quiet_option, load_config, require_at_least
 from psmscene.config import Config
 from psmscene.errors import ConfigError, InputError
-from psmscene.frames import Frame, GroundPlane, PoseEstimate, world_from_camera
+from psmscene.frames import Frame, GroundPlane, PoseEstimate, PoseQuality
 from psmscene.io.atomic import write_text_atomic
 from psmscene.io.trajectory import Trajectory, read_tum_trajectory, write_tum_trajectory
-from psmscene.pose import PoseTracker
+from psmscene.perceive import Perception
 
 CSV_HEADER = (
     "stem,timestamp,ground_height,pitch_deg,roll_deg,ground_measured,correspondences,"
@@ -79,28 +81,15 @@ def track_frames(
     cfg: Config,
     progress: Callable[[int], None] | None = None,
 ) -> TrackSummary:
-    """Run the ground stage and the pose tracker over ``frames`` (the on-line loop)."""
-    from psmscene.ground import GroundEstimator  # the II-A stage
-
-    stride = cfg.grid.stride
-    ground_stage = GroundEstimator(cfg.ground, stride)
-    tracker = PoseTracker(cfg.pose)
+    """Stage 1 up to the pose over ``frames`` (:meth:`psmscene.perceive.Perception.track`,
+    the same path as ``psmscene run``, so the same trajectory)."""
+    perception = Perception(cfg)
     summary = TrackSummary()
     for k, frame in enumerate(frames):
-        t0 = time.perf_counter()
-        points = backproject(frame.depth, frame.camera, stride)
-        ground = ground_stage.estimate(frame, points)
-        estimate = tracker.track(frame, ground, points)
-        ms = 1000.0 * (time.perf_counter() - t0)
+        t = perception.track(frame)
+        ms = 1000.0 * sum(t.timings.values())
         summary.rows.append(
-            TrackRow(
-                frame.stem,
-                frame.timestamp,
-                ground,
-                estimate,
-                world_from_camera(ground, estimate.pose),
-                ms,
-            )
+            TrackRow(frame.stem, frame.timestamp, t.ground, t.pose, t.world_from_camera, ms)
         )
         if progress is not None:
             progress(k + 1)
@@ -140,12 +129,12 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
         f"camera pitch deg    median {np.median(pitch):.2f}  roll median {np.median(roll):.2f}",
         f"constant-motion     {summary.count(lambda r: r.estimate.predicted)} frames "
         "(too few KLT inliers, or an implausible fit)",
-        f"poor / lost         {summary.count(lambda r: r.estimate.quality == 'poor')} / "
-        f"{summary.count(lambda r: r.estimate.quality == 'lost')} frames",
+        f"poor / lost         {summary.count(lambda r: r.estimate.quality == PoseQuality.POOR)}"
+        f" / {summary.count(lambda r: r.estimate.quality == PoseQuality.LOST)} frames",
         f"path length m       {path_length(summary.trajectory().positions):.3f} (estimated)",
         f"ms per frame        median {np.median(ms):.1f} (ground + pose)",
     ]
-    bad = summary.count(lambda r: r.estimate.quality != "good")
+    bad = summary.count(lambda r: r.estimate.quality != PoseQuality.GOOD)
     if n and bad > 0.2 * n:
         lines.append(
             f"warning: tracking is poor on {bad} of {n} frames: the camera does not move "
@@ -185,7 +174,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("seq", type=Path, metavar="SEQ", help="TUM-layout sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="OUT", help="output folder")
-    p.add_argument("--config", type=Path, metavar="TOML", help="configuration file")
+    add_config_option(p)
     p.add_argument(
         "--frames", type=int, metavar="N", help="track only the first N frames (default: all)"
     )
@@ -193,24 +182,25 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--max-depth",
         type=float,
         metavar="M",
-        help="depth readings beyond M metres are treated as no reading",
+        help="depth readings beyond M metres are treated as no reading (overrides grid.max_depth)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress line")
+    add_quiet_option(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from psmscene.io.sequence import open_sequence
 
-    cfg = Config.load(args.config) if args.config else Config()
-    if args.frames is not None and args.frames < 1:
-        raise ConfigError(None, f"--frames must be >= 1, got {args.frames}")
-    if args.max_depth is not None and not args.max_depth > 0:
-        raise ConfigError(None, f"--max-depth must be positive, got {args.max_depth}")
+    cfg = load_config(args.config)
+    require_at_least("--frames", args.frames, 1)
+    if args.max_depth is not None:
+        if not args.max_depth > 0:
+            raise ConfigError("--max-depth", f"must be positive, got {args.max_depth}")
+        cfg.grid.max_depth = args.max_depth
     out: Path = args.out
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a folder")
-    seq = open_sequence(args.seq, max_depth=args.max_depth)
+    seq = open_sequence(args.seq)
     total = len(seq) if args.frames is None else min(args.frames, len(seq))
     show = not args.quiet and sys.stderr.isatty()
 

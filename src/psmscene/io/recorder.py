@@ -1,0 +1,171 @@
+"""The output folder of a run (CONTRACT.md section 2), written as the results stream in.
+
+``psmscene run`` is this loop; a notebook or a ROS node writes the same files with::
+
+    rec = Recorder(out, cfg, name="my_run")
+    for frame in frames:
+        rec.add(interp.step(frame, labels=frame.index % cfg.output.label_every == 0))
+    recording = rec.close(interp.finish())
+
+:meth:`Recorder.add` writes the label images of the frames that have them (paper III);
+:meth:`Recorder.close` writes ``trajectory.txt``, ``clutter/ID.ply``, ``map.png``,
+``metrics.json`` when a :class:`Truth` is given, and ``interpretation.json`` last (a stale
+one is removed when the recorder is created, so its presence means the run completed).
+Scoring reads the ground truth only there, after the last frame; the method never sees it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from psmscene.config import Config
+from psmscene.frames import PoseQuality
+from psmscene.io.atomic import write_text_atomic
+from psmscene.io.interpretation import interpretation_dict, write_clutter, write_interpretation
+from psmscene.io.labels import write_label_png
+from psmscene.io.trajectory import format_tum
+
+if TYPE_CHECKING:
+    from psmscene.evaluation import Metrics
+    from psmscene.interpret import FrameResult, Interpretation
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """What scoring needs (CONTRACT.md section 3), passed explicitly by the caller."""
+
+    stems: Sequence[str]  # stems of the sequence's frames in order, unreadable ones included
+    gt_dir: Path  # SEQ/gt
+    groundtruth: Path | None = None  # SEQ/groundtruth.txt, for the ATE
+
+
+@dataclass(slots=True)
+class Recording:
+    """What a closed recorder wrote and counted (the summary of ``psmscene run``)."""
+
+    out_dir: Path
+    frames: int
+    timings: dict[str, list[float]]  # seconds per stage, one entry per frame that ran it
+    poor_poses: int  # frames whose pose quality is not good
+    predicted_poses: int  # frames whose pose is the constant-motion prediction
+    ground_fallbacks: int  # frames that used the filtered ground plane
+    clutter_points: int  # voxels in all clutter regions
+    metrics: Metrics | None = None  # when a Truth was given
+
+
+@dataclass(slots=True)
+class _Track:
+    stems: list[str] = field(default_factory=list)
+    stamps: list[float] = field(default_factory=list)
+    poses: list[np.ndarray] = field(default_factory=list)
+    timings: dict[str, list[float]] = field(default_factory=dict)
+    poor: int = 0
+    predicted: int = 0
+    fallbacks: int = 0
+
+
+class Recorder:
+    """Writes CONTRACT.md section 2 into ``out_dir`` from a stream of FrameResults."""
+
+    def __init__(self, out_dir: str | Path, config: Config, name: str = "") -> None:
+        """``config`` is the run's (label_every and use_clutter are recorded); ``name``
+        titles map.png (the sequence folder's name)."""
+        self.out = Path(out_dir)
+        self.cfg = config
+        self.name = name
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "interpretation.json").unlink(missing_ok=True)  # present only when complete
+        self._track = _Track()
+
+    @property
+    def frames(self) -> int:
+        """Frames added so far."""
+        return len(self._track.stems)
+
+    def add(self, result: FrameResult) -> None:
+        """Record one frame: its pose, timings and counters; its label images if it has them."""
+        t = self._track
+        t.stems.append(result.stem)
+        t.stamps.append(result.timestamp)
+        t.poses.append(result.world_from_camera)
+        for k, v in result.timings.items():
+            t.timings.setdefault(k, []).append(v)
+        t.poor += result.pose.quality != PoseQuality.GOOD
+        t.predicted += result.pose.predicted
+        t.fallbacks += not result.ground.measured
+        if result.plane_labels is not None and result.scene_labels is not None:
+            labels = self.out / "labels"
+            write_label_png(labels / "plane" / f"{result.stem}.png", result.plane_labels)
+            write_label_png(labels / "scene" / f"{result.stem}.png", result.scene_labels)
+
+    def close(
+        self, final: Interpretation, skipped: int = 0, truth: Truth | None = None
+    ) -> Recording:
+        """Write the end-of-run files, ``interpretation.json`` last; ``skipped`` is the number
+        of unreadable frames (recorded in interpretation.json)."""
+        t = self._track
+        write_text_atomic(self.out / "trajectory.txt", format_tum(t.stamps, t.poses))
+        write_clutter(self.out, final.clutter)
+        clutter_pts = self._draw_map(final)
+        metrics = None if truth is None else self._score(final, truth)
+        doc = interpretation_dict(
+            final.frames,
+            final.model,
+            final.ground,
+            final.clutter,
+            final.hypotheses,
+            final.posterior,
+            extra={
+                "trajectory": "trajectory.txt",
+                "label_every": self.cfg.output.label_every,
+                "skipped_frames": skipped,
+                "use_clutter": self.cfg.likelihood.use_clutter,
+            },
+        )
+        write_interpretation(self.out / "interpretation.json", doc)
+        return Recording(
+            self.out,
+            len(t.stems),
+            t.timings,
+            t.poor,
+            t.predicted,
+            t.fallbacks,
+            len(clutter_pts),
+            metrics,
+        )
+
+    def _draw_map(self, final: Interpretation) -> np.ndarray:
+        """map.png (paper Fig. 8); returns the clutter points drawn."""
+        from psmscene.mapplot import draw_map
+
+        clutter = final.clutter
+        clutter_pts = np.concatenate([r.points for r in clutter]) if clutter else np.zeros((0, 3))
+        path_xy = [p[:2, 3].copy() for p in self._track.poses]
+        draw_map(
+            self.out / "map.png",
+            final.model,
+            np.array(path_xy) if path_xy else np.zeros((0, 2)),
+            clutter_pts,
+            title=f"{self.name}: {len(final.model.walls)} walls, {len(clutter)} clutter regions",
+        )
+        return clutter_pts
+
+    def _score(self, final: Interpretation, truth: Truth) -> Metrics:
+        """metrics.json against the ground truth (CONTRACT.md section 3)."""
+        from psmscene.evaluation import score_sequence, write_metrics
+
+        metrics = score_sequence(
+            list(truth.stems),
+            truth.gt_dir,
+            self.out,
+            self.cfg.output.label_every,
+            truth.groundtruth,
+            model_walls=final.model.walls,  # interpretation.json is written last
+        )
+        write_metrics(self.out / "metrics.json", metrics)
+        return metrics

@@ -1,0 +1,187 @@
+"""Stage 1 of a frame (paper Fig. 1): depth limit, ground (II-A), pose (II-B), features (II-D).
+
+:class:`Perception` is the only place these stages are wired: ``psmscene run`` (through
+:meth:`psmscene.interpret.Interpreter.perceive`), ``psmscene track`` (:meth:`Perception.track`,
+which stops after the pose), ``psmscene features``, ``psmscene bench`` and the pipelined mode
+all go through it, so they see the same depth (``grid.max_depth``), the same ground, the same
+pose and the same J-linkage random stream (seeded by ``features.jlinkage_seed``).
+
+Stage 1 of frame t depends only on stage 1 of frames 0..t-1, never on the hypotheses, so the
+pipelined mode can run it for frame t+1 while stage 2 works on frame t.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from psmscene.camera import backproject
+from psmscene.config import Config
+from psmscene.features.extract import extract_features
+from psmscene.frames import (
+    CameraIntrinsics,
+    Frame,
+    FrameFeatures,
+    GroundPlane,
+    PoseEstimate,
+    VerticalPlaneFeature,
+    world_from_camera,
+)
+from psmscene.geometry import transform_points
+from psmscene.ground import GroundEstimator
+from psmscene.pose import PoseTracker
+from psmscene.psm.freespace import FreeSpaceProfile, build_profile
+
+
+@dataclass(slots=True)
+class Located:
+    """A frame on the working grid with its ground plane (paper II-A)."""
+
+    frame: Frame  # depth limited to grid.max_depth
+    points: np.ndarray  # (h, w, 3) float32 camera-frame points of the working grid
+    valid: np.ndarray  # (h, w) bool: pixels with a depth reading
+    ground: GroundPlane
+    timings: dict[str, float]  # seconds: backproject, ground
+
+
+@dataclass(slots=True)
+class Tracked:
+    """Stage 1 up to the pose (paper II-A, II-B): what ``psmscene track`` records."""
+
+    located: Located
+    pose: PoseEstimate
+    world_from_camera: np.ndarray  # (4, 4)
+    timings: dict[str, float]  # seconds: backproject, ground, pose
+
+    @property
+    def frame(self) -> Frame:
+        return self.located.frame
+
+    @property
+    def ground(self) -> GroundPlane:
+        return self.located.ground
+
+
+@dataclass(slots=True)
+class Percept:
+    """What stage 1 of a frame found: the input to the hypothesis stage."""
+
+    frame: Frame  # depth limited to grid.max_depth
+    ground: GroundPlane
+    pose: PoseEstimate
+    world_from_camera: np.ndarray
+    features: FrameFeatures
+    profile: FreeSpaceProfile
+    floor_xy: np.ndarray  # (N, 2) world map points of the ground seen in this frame
+    timings: dict[str, float]
+
+
+def annotate_vertical_extent(
+    vertical: list[VerticalPlaneFeature], world_from_camera: np.ndarray, camera: CameraIntrinsics
+) -> None:
+    """Set each feature's ``top`` (highest point) and ``visible_top``: the height at which the
+    image's top row cuts the vertical line over the feature's centre (solved in closed form:
+    the image row of a world point is a ratio of linear functions of its height) (II-D)."""
+    r = world_from_camera[:3, :3]
+    o = world_from_camera[:3, 3]
+    up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
+    den = camera.fy * up[1] + camera.cy * up[2]
+    for f in vertical:
+        z = f.points[:, 2]
+        k = int(0.98 * (len(z) - 1))
+        f.top = float(np.partition(z, k)[k]) if len(z) else math.nan  # 98th percentile
+        tops = []
+        for c in (f.start, f.end):
+            base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
+            # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
+            h = -(camera.fy * base[1] + camera.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
+            tops.append(h if h > 0 else math.inf)
+        f.visible_top = float(min(tops))
+
+
+class Perception:
+    """Stage 1 of the on-line loop: holds the ground filter, the pose tracker and the
+    J-linkage random generator, which carry state from frame to frame (paper II-A, II-B,
+    II-D). Frames must be given in order."""
+
+    def __init__(self, config: Config, clock: Callable[[], float] = time.perf_counter) -> None:
+        """``clock`` times the stages (``timings`` of the results)."""
+        self.cfg = config
+        self.clock = clock
+        self.ground = GroundEstimator(config.ground, config.grid.stride)
+        self.pose = PoseTracker(config.pose)
+        self.rng = np.random.default_rng(config.features.jlinkage_seed)
+
+    def limit_depth(self, frame: Frame) -> Frame:
+        """The frame with readings beyond ``grid.max_depth`` set to 0 (no reading)."""
+        max_depth = self.cfg.grid.max_depth
+        if max_depth > 0:
+            far = frame.depth > max_depth
+            if far.any():
+                return replace(frame, depth=np.where(far, np.float32(0), frame.depth))
+        return frame
+
+    def locate(self, frame: Frame) -> Located:
+        """Depth limit, working-grid points and the ground plane of a frame (paper II-A)."""
+        timings: dict[str, float] = {}
+        t0 = self.clock()
+        frame = self.limit_depth(frame)
+        points = backproject(frame.depth, frame.camera, self.cfg.grid.stride)
+        valid = points[..., 2] > 0
+        t1 = self.clock()
+        timings["backproject"] = t1 - t0
+        ground = self.ground.estimate(frame, points)
+        timings["ground"] = self.clock() - t1
+        return Located(frame, points, valid, ground, timings)
+
+    def track(self, frame: Frame) -> Tracked:
+        """Stage 1 up to the robot pose (paper II-A, II-B); ``psmscene track`` stops here."""
+        located = self.locate(frame)
+        t2 = self.clock()
+        pose = self.pose.track(located.frame, located.ground, located.points)
+        timings = dict(located.timings)
+        timings["pose"] = self.clock() - t2
+        wfc = world_from_camera(located.ground, pose.pose)
+        return Tracked(located, pose, wfc, timings)
+
+    def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
+        """Vertical-plane and point-set features of a located frame in the frame given by
+        ``world_from_camera``, with their vertical extent (paper II-D)."""
+        features = extract_features(
+            located.points,
+            located.valid,
+            located.ground,
+            world_from_camera,
+            self.cfg.features,
+            self.rng,
+        )
+        annotate_vertical_extent(features.vertical, world_from_camera, located.frame.camera)
+        return features
+
+    def perceive(self, frame: Frame) -> Percept:
+        """All of stage 1: ground, pose, features and the free-space profile (paper II-A,
+        II-B, II-D)."""
+        tracked = self.track(frame)
+        t3 = self.clock()
+        cfg = self.cfg
+        loc = tracked.located
+        wfc = tracked.world_from_camera
+        features = self.features(loc, wfc)
+        points, valid = loc.points, loc.valid
+        k = cfg.freespace.point_stride
+        world_pts = transform_points(wfc, points[::k, ::k][valid[::k, ::k]])
+        heading = tracked.pose.pose.theta
+        fov = loc.frame.camera.horizontal_fov
+        profile = build_profile(world_pts, wfc[:2, 3], heading, fov, cfg.freespace)
+        fk = cfg.freespace.floor_stride
+        floor_pts = points[::fk, ::fk][loc.ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
+        floor_xy = transform_points(wfc, floor_pts)[:, :2]
+        timings = tracked.timings
+        timings["features"] = self.clock() - t3
+        return Percept(
+            loc.frame, loc.ground, tracked.pose, wfc, features, profile, floor_xy, timings
+        )
