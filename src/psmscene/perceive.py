@@ -145,8 +145,8 @@ class Perception:
         pose = self.pose.track(located.frame, located.ground, located.points)
         timings = dict(located.timings)
         timings["pose"] = self.clock() - t2
-        wfc = world_from_camera(located.ground, pose.pose)
-        return Tracked(located, pose, wfc, timings)
+        world_from_cam = world_from_camera(located.ground, pose.pose)
+        return Tracked(located, pose, world_from_cam, timings)
 
     def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
         """Vertical-plane and point-set features of a located frame in the frame given by
@@ -169,19 +169,26 @@ class Perception:
         t3 = self.clock()
         cfg = self.cfg
         loc = tracked.located
-        wfc = tracked.world_from_camera
-        features = self.features(loc, wfc)
+        world_from_cam = tracked.world_from_camera
+        features = self.features(loc, world_from_cam)
         points, valid = loc.points, loc.valid
         k = cfg.freespace.point_stride
-        world_pts = transform_points(wfc, points[::k, ::k][valid[::k, ::k]])
+        world_pts = transform_points(world_from_cam, points[::k, ::k][valid[::k, ::k]])
         heading = tracked.pose.pose.theta
         fov = loc.frame.camera.horizontal_fov
-        profile = build_profile(world_pts, wfc[:2, 3], heading, fov, cfg.freespace)
+        profile = build_profile(world_pts, world_from_cam[:2, 3], heading, fov, cfg.freespace)
         fk = cfg.freespace.floor_stride
         floor_pts = points[::fk, ::fk][loc.ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
-        floor_xy = transform_points(wfc, floor_pts)[:, :2]
+        floor_xy = transform_points(world_from_cam, floor_pts)[:, :2]
         timings = tracked.timings
         timings["features"] = self.clock() - t3
         return Percept(
-            loc.frame, loc.ground, tracked.pose, wfc, features, profile, floor_xy, timings
+            loc.frame,
+            loc.ground,
+            tracked.pose,
+            world_from_cam,
+            features,
+            profile,
+            floor_xy,
+            timings,
         )

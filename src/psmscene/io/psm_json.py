@@ -86,6 +86,61 @@ def _etype(value: Any, where: str, source: str | None) -> EndpointType:
         ) from None
 
 
+def _endpoint_from_json(
+    sd: dict[str, Any], side: str, alpha: float, d: float, sw: str, source: str | None
+) -> tuple[Endpoint, np.ndarray]:
+    """The ``side`` ("start" or "end") endpoint of segment object ``sd`` and its map point."""
+    if side not in sd or f"{side}_type" not in sd:
+        raise InputError(source, f"{sw}: missing '{side}' or '{side}_type'")
+    p = _point(sd[side], f"{sw}.{side}", source)
+    etype = _etype(sd[f"{side}_type"], f"{sw}.{side}_type", source)
+    var = _num(sd.get(f"{side}_var", 0.0), f"{sw}.{side}_var", source)
+    partner = sd.get(f"{side}_partner")
+    if partner is not None and (isinstance(partner, bool) or not isinstance(partner, int)):
+        raise InputError(source, f"{sw}.{side}_partner must be a wall id")
+    return Endpoint(float(along_line(alpha, d, p)), etype, var, partner), p
+
+
+def _wall_from_json(
+    item: Any, where: str, source: str | None
+) -> tuple[Wall, list[tuple[Endpoint, np.ndarray]]]:
+    """One wall object, and its endpoints with their map points."""
+    if not isinstance(item, dict):
+        raise InputError(source, f"{where} must be an object")
+    for key in ("id", "alpha", "d", "segments"):
+        if key not in item:
+            raise InputError(source, f"{where}: missing '{key}'")
+    wid = item["id"]
+    if isinstance(wid, bool) or not isinstance(wid, int) or not 0 <= wid < 65000:
+        raise InputError(source, f"{where}.id must be an integer in [0, 65000), got {wid!r}")
+    alpha, d = normalize_line(
+        _num(item["alpha"], f"{where}.alpha", source), _num(item["d"], f"{where}.d", source)
+    )
+    cov = np.zeros((2, 2))
+    if "cov" in item:
+        try:
+            cov = np.asarray(item["cov"], dtype=float).reshape(2, 2)
+        except (ValueError, TypeError):
+            raise InputError(source, f"{where}.cov must be a 2x2 list") from None
+    if not isinstance(item["segments"], list):
+        raise InputError(source, f"{where}.segments must be a list")
+    segments: list[WallSegment] = []
+    pending: list[tuple[Endpoint, np.ndarray]] = []
+    for j, sd in enumerate(item["segments"]):
+        sw = f"{where}.segments[{j}]"
+        if not isinstance(sd, dict):
+            raise InputError(source, f"{sw} must be an object")
+        (e0, p0), (e1, p1) = (
+            _endpoint_from_json(sd, k, alpha, d, sw, source) for k in ("start", "end")
+        )
+        if e0.t > e1.t:
+            (e0, p0), (e1, p1) = (e1, p1), (e0, p0)
+        segments.append(WallSegment(e0, e1))
+        pending.extend((e, p) for e, p in ((e0, p0), (e1, p1)))
+    segments.sort(key=lambda s: s.start.t)
+    return Wall(int(wid), alpha, d, cov, segments), pending
+
+
 def walls_from_json(data: Any, source: str | None = None) -> list[Wall]:
     """Walls from the ``walls`` list of interpretation.json or gt/psm.json.
 
@@ -100,53 +155,7 @@ def walls_from_json(data: Any, source: str | None = None) -> list[Wall]:
     walls: list[Wall] = []
     inferred: list[tuple[Wall, Endpoint, np.ndarray]] = []
     for i, item in enumerate(data):
-        where = f"walls[{i}]"
-        if not isinstance(item, dict):
-            raise InputError(source, f"{where} must be an object")
-        for key in ("id", "alpha", "d", "segments"):
-            if key not in item:
-                raise InputError(source, f"{where}: missing '{key}'")
-        wid = item["id"]
-        if isinstance(wid, bool) or not isinstance(wid, int) or not 0 <= wid < 65000:
-            raise InputError(source, f"{where}.id must be an integer in [0, 65000), got {wid!r}")
-        alpha, d = normalize_line(
-            _num(item["alpha"], f"{where}.alpha", source), _num(item["d"], f"{where}.d", source)
-        )
-        cov = np.zeros((2, 2))
-        if "cov" in item:
-            try:
-                cov = np.asarray(item["cov"], dtype=float).reshape(2, 2)
-            except (ValueError, TypeError):
-                raise InputError(source, f"{where}.cov must be a 2x2 list") from None
-        if not isinstance(item["segments"], list):
-            raise InputError(source, f"{where}.segments must be a list")
-        segments: list[WallSegment] = []
-        pending: list[tuple[Endpoint, np.ndarray]] = []
-        for j, sd in enumerate(item["segments"]):
-            sw = f"{where}.segments[{j}]"
-            if not isinstance(sd, dict):
-                raise InputError(source, f"{sw} must be an object")
-            ends = []
-            for side in ("start", "end"):
-                if side not in sd or f"{side}_type" not in sd:
-                    raise InputError(source, f"{sw}: missing '{side}' or '{side}_type'")
-                p = _point(sd[side], f"{sw}.{side}", source)
-                etype = _etype(sd[f"{side}_type"], f"{sw}.{side}_type", source)
-                var = _num(sd.get(f"{side}_var", 0.0), f"{sw}.{side}_var", source)
-                partner = sd.get(f"{side}_partner")
-                if partner is not None and (
-                    isinstance(partner, bool) or not isinstance(partner, int)
-                ):
-                    raise InputError(source, f"{sw}.{side}_partner must be a wall id")
-                e = Endpoint(float(along_line(alpha, d, p)), etype, var, partner)
-                ends.append((e, p))
-            (e0, p0), (e1, p1) = ends
-            if e0.t > e1.t:
-                (e0, p0), (e1, p1) = (e1, p1), (e0, p0)
-            segments.append(WallSegment(e0, e1))
-            pending.extend((e, p) for e, p in ((e0, p0), (e1, p1)))
-        segments.sort(key=lambda s: s.start.t)
-        wall = Wall(int(wid), alpha, d, cov, segments)
+        wall, pending = _wall_from_json(item, f"walls[{i}]", source)
         inferred.extend(
             (wall, e, p)
             for e, p in pending

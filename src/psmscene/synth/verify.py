@@ -212,11 +212,31 @@ def _check_frame(
     parts: list[Part],
     ceiling: float,
 ) -> None:
+    """All checks of one frame (module docstring), failures appended to ``fc``."""
+    if not _check_labels(fc, depth, scene, plane, cam, sensor, walls):
+        return
+    rays = _Rays.of(depth, scene, plane, T, cam)
+    scale = float(cam["depth_scale"])
+    tw_all, tw_strict = _check_structure(fc, rays, sensor, scale, walls, ceiling)
+    _check_clutter(fc, rays, sensor, scale, parts)
+    _check_nearest(fc, rays, walls, ceiling, tw_all, tw_strict)
+
+
+def _check_labels(
+    fc: FrameCheck,
+    depth: np.ndarray,
+    scene: np.ndarray,
+    plane: np.ndarray,
+    cam: dict[str, Any],
+    sensor: SensorModel,
+    walls: dict[int, dict[str, Any]],
+) -> bool:
+    """Sizes, label values, labels only on depth, depth range; False if the sizes differ."""
     fail = fc.failures.append
     valid = depth > 0
     if depth.shape != (cam["height"], cam["width"]) or scene.shape != depth.shape:
         fail("image size differs from camera.json")
-        return
+        return False
     if np.any(scene[~valid]) or np.any(plane[~valid]):
         fail("labels where there is no depth")
     if np.any((depth[valid] < sensor.min_range - 1e-3) | (depth[valid] > sensor.max_range + 1e-3)):
@@ -229,61 +249,113 @@ def _check_frame(
     structure = (scene == 1) | (scene >= 100)
     if np.any(structure & (plane != scene)):
         fail("gt/plane differs from gt/scene on structure pixels")
+    return True
 
-    rows, cols = np.nonzero(valid)
-    z = depth[rows, cols]
-    rays = np.stack(
-        [(cols - cam["cx"]) / cam["fx"], (rows - cam["cy"]) / cam["fy"], np.ones_like(z)], axis=1
-    )
-    R, o = T[:3, :3], T[:3, 3]
-    D = rays @ R.T
-    lab = scene[rows, cols]
-    plab = plane[rows, cols]
 
-    def residual(name: str, sel: np.ndarray, t_true: np.ndarray) -> None:
-        fc.checked[name] = fc.checked.get(name, 0) + int(sel.sum())
-        if not sel.any():
-            return
-        err = np.abs(z[sel] - t_true) / sensor.error_bound(t_true, float(cam["depth_scale"]))
-        fc.worst[name] = max(fc.worst.get(name, 0.0), float(np.nanmax(err)))
-        bad = ~(err <= 1.0)
-        if bad.any():
-            fail(f"{name}: {int(bad.sum())} of {int(sel.sum())} pixels off their surface")
+@dataclass(slots=True)
+class _Rays:
+    """The valid pixels of a frame as world rays from the true camera centre."""
 
-    # ground
-    g = lab == 1
+    z: np.ndarray  # (n,) measured depth
+    o: np.ndarray  # (3,) camera centre, world
+    D: np.ndarray  # (n, 3) world ray directions with unit depth
+    lab: np.ndarray  # (n,) gt/scene label
+    plab: np.ndarray  # (n,) gt/plane label
+
+    @staticmethod
+    def of(
+        depth: np.ndarray, scene: np.ndarray, plane: np.ndarray, T: np.ndarray, cam: dict[str, Any]
+    ) -> _Rays:
+        rows, cols = np.nonzero(depth > 0)
+        z = depth[rows, cols]
+        rays = np.stack(
+            [(cols - cam["cx"]) / cam["fx"], (rows - cam["cy"]) / cam["fy"], np.ones_like(z)],
+            axis=1,
+        )
+        R, o = T[:3, :3], T[:3, 3]
+        return _Rays(z, o, rays @ R.T, scene[rows, cols], plane[rows, cols])
+
+
+def _residual(
+    fc: FrameCheck,
+    name: str,
+    sel: np.ndarray,
+    z: np.ndarray,
+    t_true: np.ndarray,
+    sensor: SensorModel,
+    scale: float,
+) -> None:
+    """Measured depth ``z[sel]`` against the true surface ``t_true`` within the error bound."""
+    fc.checked[name] = fc.checked.get(name, 0) + int(sel.sum())
+    if not sel.any():
+        return
+    err = np.abs(z[sel] - t_true) / sensor.error_bound(t_true, scale)
+    fc.worst[name] = max(fc.worst.get(name, 0.0), float(np.nanmax(err)))
+    bad = ~(err <= 1.0)
+    if bad.any():
+        fc.failures.append(f"{name}: {int(bad.sum())} of {int(sel.sum())} pixels off their surface")
+
+
+def _check_structure(
+    fc: FrameCheck,
+    r: _Rays,
+    sensor: SensorModel,
+    scale: float,
+    walls: dict[int, dict[str, Any]],
+    ceiling: float,
+) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """Ground pixels on z = 0, wall pixels on their plane inside a segment; the wall hits of
+    every ray, segments grown and shrunk by EXTENT."""
+    D, o = r.D, r.o
+    g = r.lab == 1
     with np.errstate(divide="ignore", invalid="ignore"):
         tg = -o[2] / D[g, 2]
-    residual("ground", g, np.where(D[g, 2] < 0, tg, np.inf))
-    # walls: depth on the plane, hit point inside a segment
+    _residual(fc, "ground", g, r.z, np.where(D[g, 2] < 0, tg, np.inf), sensor, scale)
     tw_all: dict[int, np.ndarray] = {}  # segments grown by EXTENT: what a label may claim
     tw_strict: dict[int, np.ndarray] = {}  # shrunk by EXTENT: what must win when nearer
     for k, w in walls.items():
         tw_all[k] = _wall_hits(w, o, D, ceiling, EXTENT)
         tw_strict[k] = _wall_hits(w, o, D, ceiling, -EXTENT)
-        sel = lab == 100 + k
-        residual("wall", sel, tw_all[k][sel])
-    # clutter: measured point on a clutter part's surface
-    c = lab == 2
+        sel = r.lab == 100 + k
+        _residual(fc, "wall", sel, r.z, tw_all[k][sel], sensor, scale)
+    return tw_all, tw_strict
+
+
+def _check_clutter(
+    fc: FrameCheck, r: _Rays, sensor: SensorModel, scale: float, parts: list[Part]
+) -> None:
+    """Clutter pixels: the measured point on the surface of a clutter part."""
+    c = r.lab == 2
     fc.checked["clutter"] = int(c.sum())
     if c.any():
-        zc = z[c]
-        p = o + zc[:, None] * D[c]
-        b0 = sensor.error_bound(zc, float(cam["depth_scale"]))
-        bound = sensor.error_bound(zc + b0, float(cam["depth_scale"])) * np.linalg.norm(
-            D[c], axis=1
-        )
+        zc = r.z[c]
+        p = r.o + zc[:, None] * r.D[c]
+        b0 = sensor.error_bound(zc, scale)
+        bound = sensor.error_bound(zc + b0, scale) * np.linalg.norm(r.D[c], axis=1)
         dist = clutter_distance(parts, p) / bound
         fc.worst["clutter"] = float(dist.max())
         if np.any(dist > 1.0):
-            fail(f"clutter: {int((dist > 1).sum())} of {int(c.sum())} pixels off every part")
-    # gt/plane is the nearest structure along the ray
+            fc.failures.append(
+                f"clutter: {int((dist > 1).sum())} of {int(c.sum())} pixels off every part"
+            )
+
+
+def _check_nearest(
+    fc: FrameCheck,
+    r: _Rays,
+    walls: dict[int, dict[str, Any]],
+    ceiling: float,
+    tw_all: dict[int, np.ndarray],
+    tw_strict: dict[int, np.ndarray],
+) -> None:
+    """gt/plane is the nearest structure along the ray (ceiling where unlabelled)."""
+    D, o, plab = r.D, r.o, r.plab
     with np.errstate(divide="ignore", invalid="ignore"):
         t_floor = np.where(D[:, 2] < 0, -o[2] / D[:, 2], np.inf)
         t_ceil = np.where(D[:, 2] > 0, (ceiling - o[2]) / D[:, 2], np.inf)
     cand = [t_floor, t_ceil] + [tw_strict[k] for k in walls]
     nearest = np.min(np.stack(cand), axis=0)
-    t_lab = np.full(len(z), np.inf)
+    t_lab = np.full(len(r.z), np.inf)
     t_lab[plab == 1] = t_floor[plab == 1]
     for k in walls:
         s = plab == 100 + k
@@ -291,9 +363,11 @@ def _check_frame(
     zero = plab == 0
     t_lab[zero] = t_ceil[zero]  # an unlabelled valid pixel must see the ceiling
     mismatch = ~(t_lab <= nearest * (1 + TIE))
-    fc.checked["plane"] = len(z)
+    fc.checked["plane"] = len(r.z)
     if mismatch.any():
-        fail(f"gt/plane: {int(mismatch.sum())} pixels not labelled with the nearest structure")
+        fc.failures.append(
+            f"gt/plane: {int(mismatch.sum())} pixels not labelled with the nearest structure"
+        )
 
 
 def _wall_hits(
