@@ -23,16 +23,16 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from psmscene.cli.common import add_config_option, load_config  # noqa: E402
+from psmscene.cli.common import add_config_option, command_parser, load_config  # noqa: E402
 
 SCENES = ("corner", "lab", "corridor", "intersection", "empty_room")
 STAGES = ("decode", "backproject", "ground", "pose", "features", "hypotheses", "labels")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "bench",
-        help="per-stage timing of the pipeline on sequences (one core)",
         description="Time every stage of the pipeline, one core, on sequences (default: the "
         "five built-in synthetic scenes). Medians and p95 in ms per 640x480 frame.",
     )

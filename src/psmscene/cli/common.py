@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from psmscene.config import Config
 from psmscene.errors import ConfigError
+
+
+def command_parser(sub: Any, name: str, description: str) -> argparse.ArgumentParser:
+    """The sub-parser of command ``name``, its one-line help from :data:`COMMANDS`."""
+    from psmscene.cli import COMMANDS
+
+    return sub.add_parser(name, help=COMMANDS[name][1], description=description)
 
 
 def add_config_option(p: argparse.ArgumentParser) -> None:

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from psmscene.cli.common import command_parser
+
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "demo",
-        help="render a built-in synthetic scene and interpret it (the quick start)",
         description="Render a built-in synthetic scene (cached under ~/.cache/psmscene, or "
         "$PSMSCENE_CACHE) and run `psmscene run` on it; the scores against its exact ground "
         "truth are printed at the end.",

@@ -29,6 +29,7 @@ import numpy as np
 from psmscene.cli.common import (
     add_camera_option,
     add_config_option,
+    command_parser,
     load_config,
     require_at_least,
 )
@@ -49,9 +50,9 @@ CEILING_RGB = (0.12, 0.12, 0.20)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "features",
-        help="extract the vertical-plane and point-set features of one frame; draw Fig. 3",
         description="Run the ground stage up to frame STEM and extract its vertical-plane and "
         "point-set features (paper II-D). Writes DIR/features_STEM.png: the ground-plane map "
         "coloured by vertical-plane feature, the point-set features, and the image coloured "

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from psmscene.cli.common import command_parser
 from psmscene.errors import ConfigError, InputError
 from psmscene.io.sequence import RGBDSequence, open_sequence
 
@@ -27,9 +28,9 @@ PERCENTILES = (5.0, 95.0)  # per-frame depth percentiles; their medians are the 
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "info",
-        help="summarise an RGB-D sequence folder and check it against the data contract",
         description="Summarise a TUM-layout RGB-D folder: frames, rate, camera, valid depth "
         "and its range, ground truth present. Validates the folder as `psmscene run` would; "
         "depth statistics come from at most --sample frames spread evenly.",

@@ -15,6 +15,7 @@ from psmscene.cli.common import (
     add_camera_option,
     add_config_option,
     add_quiet_option,
+    command_parser,
     load_config,
     require_at_least,
 )
@@ -26,9 +27,9 @@ from psmscene.presets import PRESETS, apply_preset
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "run",
-        help="interpret a sequence: PSM + clutter (CONTRACT.md section 2)",
         description="Interpret an RGB-D sequence on-line: the Planar Semantic Model (ground "
         "and walls) and the clutter it does not explain.",
     )

@@ -7,14 +7,15 @@ import math
 from pathlib import Path
 from typing import Any
 
+from psmscene.cli.common import command_parser
 from psmscene.errors import ConfigError, InputError
 from psmscene.evaluation import Metrics, score_sequence, sequence_stems, write_metrics
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "score",
-        help="score OUT against the ground truth of SEQ; writes OUT/metrics.json",
         description=(
             "Plane and Scene Accuracy of OUT/labels against SEQ/gt, clutterness, and the "
             "ATE of OUT/trajectory.txt against SEQ/groundtruth.txt when both exist. "

@@ -5,14 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from psmscene.cli.common import command_parser
 from psmscene.synth.scenes import get_scene, scene_names
 from psmscene.synth.writer import write_sequence
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "synth",
-        help="render a synthetic RGB-D sequence with exact ground truth",
         description=(
             "Render a built-in synthetic scene (a TUM-style folder with camera.json, "
             "groundtruth.txt and gt/) for tests, benchmarks and demos. "

@@ -21,7 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from psmscene.cli.common import add_config_option, add_quiet_option, load_config, require_at_least
+from psmscene.cli.common import (
+    add_config_option,
+    add_quiet_option,
+    command_parser,
+    load_config,
+    require_at_least,
+)
 from psmscene.config import Config
 from psmscene.errors import ConfigError, InputError
 from psmscene.frames import Frame, GroundPlane, PoseEstimate, PoseQuality
@@ -162,11 +168,12 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "track",
-        help="ground plane and 3-DoF robot pose per frame; writes OUT/trajectory.txt",
         description=(
-            "Run the ground-plane (II-A) and pose (II-B) stages over SEQ. Writes "
+            "Run the ground-plane (II-A) and pose (II-B) stages of `psmscene run` over "
+            "SEQ (the same path, so the same trajectory). Writes "
             "OUT/trajectory.txt (camera-to-world, TUM format) and OUT/track.csv, and prints "
             "a summary; when SEQ/groundtruth.txt exists its ATE is reported at the end "
             "(the tracking itself never reads it)."

@@ -122,16 +122,7 @@ def absolute_trajectory_error(
     pr = reference.positions[ir]
     align = rigid_alignment(pe, pr)
     aligned = pe @ align[:3, :3].T + align[:3, 3]
-    errors = np.linalg.norm(aligned - pr, axis=1)
-    return AteResult(
-        rmse=float(np.sqrt(np.mean(errors**2))),
-        mean=float(np.mean(errors)),
-        median=float(np.median(errors)),
-        max=float(np.max(errors)),
-        poses=len(errors),
-        errors=errors,
-        alignment=align,
-    )
+    return _statistics(np.linalg.norm(aligned - pr, axis=1), align)
 
 
 def pooled_ate(results: list[AteResult]) -> AteResult | None:
@@ -139,6 +130,11 @@ def pooled_ate(results: list[AteResult]) -> AteResult | None:
     if not results:
         return None
     errors = np.concatenate([r.errors for r in results])
+    return _statistics(errors, np.full((4, 4), np.nan))
+
+
+def _statistics(errors: np.ndarray, alignment: np.ndarray) -> AteResult:
+    """RMSE, mean, median and max of per-pose position errors (CONTRACT.md 3)."""
     return AteResult(
         rmse=float(np.sqrt(np.mean(errors**2))),
         mean=float(np.mean(errors)),
@@ -146,5 +142,5 @@ def pooled_ate(results: list[AteResult]) -> AteResult | None:
         max=float(np.max(errors)),
         poses=len(errors),
         errors=errors,
-        alignment=np.full((4, 4), np.nan),
+        alignment=alignment,
     )

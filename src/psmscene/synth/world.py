@@ -253,6 +253,15 @@ def cylinder(
     return ClutterObject(kind, (Cylinder(_p2(center), radius, 0.0, height),), material)
 
 
+def _legs(c: Point2, hx: float, hy: float, yaw: float, leg: float, z1: float) -> list[Part]:
+    """Four square legs of side ``leg`` from the ground to ``z1``, at (+-hx, +-hy) about ``c``
+    in the frame turned by ``yaw``."""
+    return [
+        Box(_add(c, _rot(sx * hx, sy * hy, yaw)), (leg, leg), yaw, 0.0, z1)
+        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    ]
+
+
 def chair(
     center: Sequence[float],
     yaw: float,
@@ -267,8 +276,7 @@ def chair(
     t = 0.04  # seat thickness
     parts: list[Part] = [Box(c, (seat, seat), yaw, seat_height - t, seat_height)]
     h = seat / 2 - leg / 2
-    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-        parts.append(Box(_add(c, _rot(sx * h, sy * h, yaw)), (leg, leg), yaw, 0.0, seat_height - t))
+    parts += _legs(c, h, h, yaw, leg, seat_height - t)
     back_c = _add(c, _rot(-seat / 2 + 0.02, 0.0, yaw))
     parts.append(Box(back_c, (0.04, seat), yaw, seat_height, back_height))
     return ClutterObject("chair", tuple(parts), material)
@@ -288,8 +296,7 @@ def table(
     sx, sy = float(size[0]), float(size[1])
     parts: list[Part] = [Box(c, (sx, sy), yaw, height - top, height)]
     hx, hy = sx / 2 - leg / 2 - 0.03, sy / 2 - leg / 2 - 0.03
-    for ax, ay in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-        parts.append(Box(_add(c, _rot(ax * hx, ay * hy, yaw)), (leg, leg), yaw, 0.0, height - top))
+    parts += _legs(c, hx, hy, yaw, leg, height - top)
     return ClutterObject("table", tuple(parts), material)
 
 
