@@ -12,10 +12,10 @@ import pytest
 from render_rgbd import CAM, default_scene, render
 
 from psmscene.cli import main
+from psmscene.evaluation import absolute_trajectory_error
 from psmscene.geometry import Pose2
 from psmscene.io.trajectory import format_tum, read_tum_trajectory
-
-pytest.importorskip("psmscene.ground", reason="the ground stage (II-A) is not merged yet")
+from psmscene.synth.cache import cached_scene
 
 
 def _write_sequence(folder: Path, n: int = 12) -> list[Pose2]:
@@ -105,10 +105,7 @@ def test_track_on_a_synthetic_scene_meets_the_ate_bound(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """End to end on psmscene.synth's corner scene (30 frames): ATE <= 3 cm, steps sane."""
-    cache = pytest.importorskip("psmscene.synth.cache", reason="psmscene.synth not merged yet")
-    from psmscene.evaluation import absolute_trajectory_error
-
-    seq = cache.cached_scene("corner", seed=0, frames=30)
+    seq = cached_scene("corner", seed=0, frames=30)
     out = tmp_path / "out"
     assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 0
     capsys.readouterr()
@@ -121,3 +118,26 @@ def test_track_on_a_synthetic_scene_meets_the_ate_bound(
         d = np.linalg.inv(dr) @ de
         angle = math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(d[:3, :3]) - 1) / 2))))
         assert np.linalg.norm(d[:3, 3]) <= 0.05 and angle <= 2.0
+
+
+def test_track_is_run_without_stage_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Same frames, same Perception path: track's trajectory is run's, to the last bit, and
+    --max-depth is grid.max_depth (the synthetic corner has readings beyond 3 m)."""
+    seq = cached_scene("corner", seed=0, frames=30)
+    run_out, track_out = tmp_path / "run", tmp_path / "track"
+    assert main(["run", str(seq), "--out", str(run_out), "--quiet", "--max-frames", "8"]) == 0
+    assert main(["track", str(seq), "--out", str(track_out), "--quiet", "--frames", "8"]) == 0
+    capsys.readouterr()
+    assert (run_out / "trajectory.txt").read_bytes() == (track_out / "trajectory.txt").read_bytes()
+
+    cfg = tmp_path / "near.toml"
+    cfg.write_text("[grid]\nmax_depth = 3.0\n")
+    near_cfg, near_flag = tmp_path / "near_cfg", tmp_path / "near_flag"
+    assert main(["track", str(seq), "--out", str(near_cfg), "--quiet", "--frames", "8",
+                 "--config", str(cfg)]) == 0  # fmt: skip
+    assert main(["track", str(seq), "--out", str(near_flag), "--quiet", "--frames", "8",
+                 "--max-depth", "3"]) == 0  # fmt: skip
+    capsys.readouterr()
+    near = (near_cfg / "trajectory.txt").read_bytes()
+    assert near == (near_flag / "trajectory.txt").read_bytes()
+    assert near != (track_out / "trajectory.txt").read_bytes()

@@ -1,6 +1,6 @@
 """End-to-end ground check on the project's synthetic scenes (gt/mount.json, gt/scene label 1).
 
-Runs when psmscene.synth is available; the scenes are rendered once into the cache.
+The scenes are rendered once into the cache.
 """
 
 from __future__ import annotations
@@ -16,9 +16,8 @@ from psmscene.camera import backproject
 from psmscene.config import GroundConfig
 from psmscene.ground import GroundEstimator, normal_from_pitch_roll
 from psmscene.io.sequence import open_sequence
-
-synth_cache = pytest.importorskip("psmscene.synth.cache", reason="psmscene.synth not available")
-synth_scenes = pytest.importorskip("psmscene.synth.scenes")
+from psmscene.synth import cache as synth_cache
+from psmscene.synth import scenes as synth_scenes
 
 FRAMES = 10
 STRIDE = 2
