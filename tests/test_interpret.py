@@ -153,3 +153,20 @@ def test_a_new_recorder_removes_a_stale_interpretation(tmp_path: Path) -> None:
     (tmp_path / "interpretation.json").write_text("{}")
     Recorder(tmp_path, Config())
     assert not (tmp_path / "interpretation.json").exists()
+
+
+def test_the_pipelined_mode_takes_any_iterable_of_frames(
+    seq_path: Path, streamed: tuple[list[FrameResult], Interpretation]
+) -> None:
+    from psmscene.pipeline import run_pipelined
+
+    results, final = streamed
+    gen = (f for f in frames(seq_path))  # a plain generator, iterated by the forked child
+    interp, piped = run_pipelined(gen, Config(), lambda i: i % EVERY == 0)
+    got = list(piped)
+    assert [r.index for r in got] == list(range(N))
+    for a, b in zip(results, got, strict=True):
+        assert np.array_equal(a.world_from_camera, b.world_from_camera)
+        if a.plane_labels is not None:
+            assert np.array_equal(a.scene_labels, b.scene_labels)
+    assert [w.id for w in interp.finish().model.walls] == [w.id for w in final.model.walls]

@@ -2,6 +2,10 @@
 
 ``Interpreter(config).step(frame) -> FrameResult`` is the streaming API; ``psmscene run``
 is built on it. Each step is on-line: the result of frame t depends only on frames 0..t.
+A step is stage 1 (:class:`psmscene.perceive.Perception`: ground II-A, pose II-B, features
+II-D) then stage 2 (:meth:`Interpreter.interpret`: the hypothesis filter of ``psm/``,
+II-E to II-G, the clutter and the labels of III). :meth:`Interpreter.finish` gives the
+final :class:`Interpretation`; :class:`psmscene.io.recorder.Recorder` writes it out.
 """
 
 from __future__ import annotations
