@@ -38,6 +38,8 @@ from psmscene.synth.world import Box, Cylinder, Mount, Part, parts_from_json
 TIE = 1e-5  # relative depth difference under which two surfaces are a tie (corners)
 EXTENT = 1e-5  # m of slack on segment extents (pixel rays grazing a segment end)
 
+Images = tuple[np.ndarray, np.ndarray, np.ndarray]  # a frame's depth, gt/scene, gt/plane
+
 
 @dataclass(slots=True)
 class FrameCheck:
@@ -213,7 +215,7 @@ def _check_frame(
     ceiling: float,
 ) -> None:
     """All checks of one frame (module docstring), failures appended to ``fc``."""
-    if not _check_labels(fc, depth, scene, plane, cam, sensor, walls):
+    if not _check_labels(fc, (depth, scene, plane), cam, sensor, list(walls)):
         return
     rays = _Rays.of(depth, scene, plane, T, cam)
     scale = float(cam["depth_scale"])
@@ -223,15 +225,11 @@ def _check_frame(
 
 
 def _check_labels(
-    fc: FrameCheck,
-    depth: np.ndarray,
-    scene: np.ndarray,
-    plane: np.ndarray,
-    cam: dict[str, Any],
-    sensor: SensorModel,
-    walls: dict[int, dict[str, Any]],
+    fc: FrameCheck, images: Images, cam: dict[str, Any], sensor: SensorModel, walls: list[int]
 ) -> bool:
-    """Sizes, label values, labels only on depth, depth range; False if the sizes differ."""
+    """Sizes, label values, labels only on depth, depth range of (depth, gt/scene,
+    gt/plane); False if the sizes differ."""
+    depth, scene, plane = images
     fail = fc.failures.append
     valid = depth > 0
     if depth.shape != (cam["height"], cam["width"]) or scene.shape != depth.shape:
