@@ -139,12 +139,21 @@ def test_presets_and_explicit_camera(tmp_path: Path) -> None:
         open_sequence(root, camera="fr4")
 
 
-def test_max_depth_clears_far_readings(tmp_path: Path) -> None:
-    seq = open_sequence(make_sequence(tmp_path, n=1), max_depth=4.0)
+def test_grid_max_depth_clears_far_readings_in_perception(tmp_path: Path) -> None:
+    from psmscene.config import Config
+    from psmscene.perceive import Perception
+
+    seq = open_sequence(make_sequence(tmp_path, n=1))
     raw = cv2.imread(str(seq.pairs[0].depth_path), cv2.IMREAD_UNCHANGED)
-    depth = seq.read(0).depth
+    frame = seq.read(0)
+    assert np.array_equal(frame.depth > 0, raw > 0)  # the reader keeps every reading
+    cfg = Config()
+    cfg.grid.max_depth = 4.0
+    depth = Perception(cfg).limit_depth(frame).depth
     assert (depth <= 4.0).all()
     assert np.array_equal(depth > 0, (raw > 0) & (raw <= 4000))
+    cfg.grid.max_depth = 0.0  # 0: keep all
+    assert Perception(cfg).limit_depth(frame) is frame
 
 
 def _corrupt_crc(p: Path) -> None:

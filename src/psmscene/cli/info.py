@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from psmscene.cli.common import command_parser
+from psmscene.cli.common import add_camera_option, command_parser
 from psmscene.errors import ConfigError, InputError
 from psmscene.io.sequence import RGBDSequence, open_sequence
 
@@ -36,12 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "depth statistics come from at most --sample frames spread evenly.",
     )
     p.add_argument("seq", metavar="SEQ", help="TUM-layout sequence folder (rgb.txt, depth.txt)")
-    p.add_argument(
-        "--camera",
-        metavar="CAM",
-        help="fr1, fr2 or fr3 (published TUM intrinsics) or a camera.json path; "
-        "default: SEQ/camera.json",
-    )
+    add_camera_option(p)
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument(
         "--sample",

@@ -23,8 +23,9 @@ names the file and the problem):
 Conversions (frames.py conventions):
 
 * ``Frame.depth`` is float32 metres, ``raw / depth_scale``; **0.0 means no reading**. A
-  16-bit PNG holds neither NaN nor negative values, so raw 0 is the only "no reading"; with
-  ``max_depth`` set, readings beyond it become 0.0 as well.
+  16-bit PNG holds neither NaN nor negative values, so raw 0 is the only "no reading". The
+  reader keeps every reading: ``grid.max_depth`` is applied by the method
+  (:meth:`psmscene.perceive.Perception.limit_depth`).
 * ``Frame.rgb`` is uint8 (H, W, 3) in RGB order: converted from OpenCV's BGR by the
   decoder; grayscale images become 3 equal channels, alpha is dropped, 16-bit colour is
   reduced to 8 bits.
@@ -37,7 +38,6 @@ corrupt files, and the user must see one line, ours.
 from __future__ import annotations
 
 import logging
-import math
 import os
 import sys
 import threading
@@ -202,14 +202,9 @@ def decode_depth_raw(data: np.ndarray, path: Path, quiet: bool = True) -> np.nda
     return raw
 
 
-def depth_to_metres(
-    raw: np.ndarray, depth_scale: float, max_depth: float | None = None
-) -> np.ndarray:
-    """Raw depth units -> float32 metres; 0 (and, with ``max_depth``, anything beyond) -> 0.0."""
-    depth = np.multiply(raw, np.float32(1.0 / depth_scale), dtype=np.float32)
-    if max_depth is not None:
-        depth[depth > max_depth] = 0.0
-    return depth
+def depth_to_metres(raw: np.ndarray, depth_scale: float) -> np.ndarray:
+    """Raw depth units -> float32 metres; raw 0 stays 0.0 (no reading)."""
+    return np.multiply(raw, np.float32(1.0 / depth_scale), dtype=np.float32)
 
 
 @contextmanager
@@ -239,14 +234,12 @@ class RGBDSequence:
         camera_source: str,
         pairs: list[FramePair],
         unpaired: Unpaired,
-        max_depth: float | None = None,
     ) -> None:
         self.path = path
         self.camera = camera
         self.camera_source = camera_source  # "camera.json", "preset fr1", "argument" or a path
         self.pairs = pairs
         self.unpaired = unpaired
-        self.max_depth = max_depth
         self._skipped: set[int] = set()
 
     def __len__(self) -> int:
@@ -329,7 +322,7 @@ class RGBDSequence:
                 f"depth image is {_size(raw)} but the camera ({self.camera_source}) is "
                 f"{c.width}x{c.height}",
             )
-        return depth_to_metres(raw, c.depth_scale, self.max_depth)
+        return depth_to_metres(raw, c.depth_scale)
 
     def read(self, i: int, *, quiet: bool = True) -> Frame:
         """Decode pair i into a Frame; an unreadable or inconsistent image is an InputError."""
@@ -347,7 +340,7 @@ class RGBDSequence:
             stem=pair.stem,
             timestamp=pair.rgb_timestamp,
             rgb=rgb,
-            depth=depth_to_metres(raw, self.camera.depth_scale, self.max_depth),
+            depth=depth_to_metres(raw, self.camera.depth_scale),
             camera=self.camera,
         )
 
@@ -423,18 +416,14 @@ def open_sequence(
     path: str | Path,
     camera: str | CameraIntrinsics | None = None,
     *,
-    max_depth: float | None = None,
     max_time_diff: float = ASSOCIATION_MAX_DIFF,
 ) -> RGBDSequence:
     """Open and validate a TUM-layout RGB-D folder (CONTRACT.md section 1).
 
     ``camera``: None reads ``camera.json``; "fr1", "fr2" or "fr3" uses the published TUM
     intrinsics; a CameraIntrinsics or the path of a camera.json file overrides the folder's.
-    ``max_depth`` (metres): readings beyond it become 0.0 (no reading); None keeps all.
     Raises InputError on every problem listed in the module docstring.
     """
-    if max_depth is not None and not (math.isfinite(max_depth) and max_depth > 0):
-        raise ValueError(f"max_depth must be positive, got {max_depth!r}")
     folder = Path(path)
     if not folder.exists():
         raise InputError(folder, "no such folder")
@@ -476,6 +465,6 @@ def open_sequence(
             unpaired.depth,
             max_time_diff,
         )
-    seq = RGBDSequence(folder, intrinsics, source, pairs, unpaired, max_depth)
+    seq = RGBDSequence(folder, intrinsics, source, pairs, unpaired)
     seq.read(0)  # a broken first frame is an error, not a skipped frame
     return seq
