@@ -78,13 +78,11 @@ class Interpretation:
 class Interpreter:
     """On-line interpretation of an RGB-D stream (paper II and III)."""
 
-    def __init__(
-        self, config: Config | None = None, clock: Callable[[], float] = time.perf_counter
-    ) -> None:
+    def __init__(self, config: Config, clock: Callable[[], float] = time.perf_counter) -> None:
         """``clock`` times the stages (FrameResult.timings): wall-clock by default;
         ``time.thread_time`` gives CPU time, robust to other load on a shared machine. The
         only source of randomness is seeded by ``config.features.jlinkage_seed``."""
-        self.cfg = config or Config()
+        self.cfg = config
         self.clock = clock
         self.perception = Perception(self.cfg, clock)
         self.filter = HypothesisFilter(self.cfg)
