@@ -255,21 +255,16 @@ class Renderer:
             if rect is None:
                 continue
             cast_part = self._cast_box if isinstance(part, Box) else self._cast_cylinder
-            cast_part(part, first, (ox, oy, oz), *window(rect))  # type: ignore[arg-type]
+            cast_part(part, first, (ox, oy, oz), window(rect))  # type: ignore[arg-type]
         return Hits(t, sid, plane_t, plane_sid, o, (dx, dy, dz))
 
     @staticmethod
     def _cast_box(
-        part: Box,
-        first: int,
-        o: tuple[float, float, float],
-        ddx: np.ndarray,
-        ddy: np.ndarray,
-        ddz: np.ndarray,
-        tr: np.ndarray,
-        sr: np.ndarray,
+        part: Box, first: int, o: tuple[float, float, float], win: tuple[np.ndarray, ...]
     ) -> None:
-        """Slab test of one oriented box; updates the depth ``tr`` and surface ``sr`` views."""
+        """Slab test of one oriented box; ``win`` is the window's ray directions and its depth
+        ``tr`` and surface ``sr`` views, which it updates."""
+        ddx, ddy, ddz, tr, sr = win
         c, s = math.cos(part.yaw), math.sin(part.yaw)
         qx, qy = o[0] - part.center[0], o[1] - part.center[1]
         lox, loy = c * qx + s * qy, -s * qx + c * qy
@@ -300,16 +295,11 @@ class Renderer:
 
     @staticmethod
     def _cast_cylinder(
-        part: Cylinder,
-        first: int,
-        o: tuple[float, float, float],
-        ddx: np.ndarray,
-        ddy: np.ndarray,
-        ddz: np.ndarray,
-        tr: np.ndarray,
-        sr: np.ndarray,
+        part: Cylinder, first: int, o: tuple[float, float, float], win: tuple[np.ndarray, ...]
     ) -> None:
-        """Side (quadratic) and caps of one vertical cylinder; updates the ``tr``, ``sr`` views."""
+        """Side (quadratic) and caps of one vertical cylinder; updates the ``tr``, ``sr`` views
+        of ``win`` (as :meth:`_cast_box`)."""
+        ddx, ddy, ddz, tr, sr = win
         qx, qy = o[0] - part.center[0], o[1] - part.center[1]
         r2 = part.radius * part.radius
         cc = qx * qx + qy * qy - r2
