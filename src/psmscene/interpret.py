@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -105,13 +105,13 @@ class Interpreter:
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
-        p.profile.floor = self.floor
+        profile = replace(p.profile, floor=self.floor)  # stage 1's profile is not edited
         fov = p.frame.camera.horizontal_fov
         step = self.filter.step(
             p.frame.index,
             p.features.vertical,
             p.features.point_sets,
-            p.profile,
+            profile,
             p.pose.pose.theta,
             fov,
         )
@@ -127,7 +127,7 @@ class Interpreter:
             p.world_from_camera,
             p.features,
             step,
-            p.profile,
+            profile,
             timings,
         )
         if labels:
