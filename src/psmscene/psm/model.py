@@ -11,7 +11,9 @@ segments. A segment is two endpoints, each stored by its along-line coordinate `
   an EKF with variance ``var`` (paper II-E);
 * ``indefinite``: the end has not been observed; the wall may continue beyond it.
 
-The JSON form (CONTRACT.md section 2) is written and read by :mod:`psmscene.io.psm_json`.
+The JSON form is CONTRACT.md section 2 (``interpretation.json`` and ``gt/psm.json``), with
+optional extra keys ``cov``, ``start_var``/``end_var`` and ``start_partner``/``end_partner``
+so that a model round-trips exactly; readers that do not know them ignore them.
 """
 
 from __future__ import annotations
