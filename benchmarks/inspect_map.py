@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from psmscene.io.psm_json import walls_from_json
+from psmscene.io.psm_json import read_walls
 from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.mapplot import ENDPOINT_COLOURS
 
@@ -22,8 +22,8 @@ from psmscene.mapplot import ENDPOINT_COLOURS
 def main() -> None:
     seq, out = Path(sys.argv[1]), Path(sys.argv[2])
     png = Path(sys.argv[3]) if len(sys.argv) > 3 else out / "inspect.png"
-    truth = walls_from_json(json.loads((seq / "gt" / "psm.json").read_text())["walls"])
-    ours = walls_from_json(json.loads((out / "interpretation.json").read_text())["walls"])
+    truth, _ = read_walls(seq / "gt" / "psm.json")
+    ours, _ = read_walls(out / "interpretation.json")
     world = json.loads((seq / "gt" / "world.json").read_text())
     fig, ax = plt.subplots(figsize=(8, 8), dpi=100)
     for w in truth:

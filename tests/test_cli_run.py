@@ -68,7 +68,7 @@ def test_streaming_api_recovers_the_room_walls() -> None:
     from psmscene.config import Config
     from psmscene.evaluation import compare_walls
     from psmscene.interpret import Interpreter
-    from psmscene.io.psm_json import walls_from_json
+    from psmscene.io.psm_json import read_walls
     from psmscene.io.sequence import open_sequence
 
     seq_path = cached_scene("empty_room", seed=0, frames=20)
@@ -76,7 +76,7 @@ def test_streaming_api_recovers_the_room_walls() -> None:
     results = [interp.step(frame) for frame in open_sequence(seq_path)]
     assert [r.index for r in results] == list(range(20))
     assert all(r.hypotheses <= Config().hypotheses.max_hypotheses for r in results)
-    truth = walls_from_json(json.loads((seq_path / "gt" / "psm.json").read_text())["walls"])
+    truth, _ = read_walls(seq_path / "gt" / "psm.json")
     matches = compare_walls(results[-1].model.walls, truth)
     found = [m for m in matches if m.pred_id is not None and m.offset_error < 0.05]
     assert len(found) >= 2  # the walls in view, within 5 cm
