@@ -8,7 +8,7 @@ from typing import Any
 from psmscene.frames import ClutterRegion, GroundPlane
 from psmscene.io.atomic import write_json_atomic
 from psmscene.io.ply import write_ply
-from psmscene.io.psm_json import walls_to_json
+from psmscene.io.psm_json import ground_json, walls_to_json
 from psmscene.psm.model import PSMHypothesis
 
 
@@ -24,12 +24,7 @@ def interpretation_dict(
     """The interpretation.json document (CONTRACT.md section 2); ``extra`` adds fields."""
     doc: dict[str, Any] = {
         "frames": int(frames),
-        "ground": None
-        if ground is None
-        else {
-            "normal_camera": [float(v) for v in ground.normal_camera],
-            "height": float(ground.height),
-        },
+        "ground": None if ground is None else ground_json(ground.normal_camera, ground.height),
         "walls": walls_to_json(model.walls),
         "clutter": [
             {

@@ -1,7 +1,7 @@
 """The wall JSON of interpretation.json and gt/psm.json (CONTRACT.md section 2; paper II-C).
 
-The one writer (:func:`walls_to_json`, and :func:`wall_json` / :func:`segment_json` for
-the synthetic ground truth) and the one reader (:func:`walls_from_json`,
+The one writer (:func:`walls_to_json`, and :func:`wall_json` / :func:`segment_json` /
+:func:`ground_json` for the synthetic ground truth) and the one reader (:func:`walls_from_json`,
 :func:`read_walls`) of the ``walls`` list. The optional extra keys ``cov``,
 ``start_var``/``end_var`` and ``start_partner``/``end_partner`` make a model round-trip
 exactly; readers that do not know them ignore them. This module imports the model, never
@@ -40,6 +40,11 @@ def wall_json(
 ) -> dict[str, Any]:
     """One wall of the ``walls`` list: id, line (alpha, d) and its segments."""
     return {"id": int(wall_id), "alpha": float(alpha), "d": float(d), "segments": segments}
+
+
+def ground_json(normal_camera: Sequence[float], height: float) -> dict[str, Any]:
+    """The ``ground`` object: the up normal in camera coordinates and the camera height."""
+    return {"normal_camera": [float(v) for v in normal_camera], "height": float(height)}
 
 
 def walls_to_json(walls: list[Wall]) -> list[dict[str, Any]]:

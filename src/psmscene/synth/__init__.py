@@ -17,7 +17,8 @@ A sequence folder is CONTRACT.md sections 1 and 3 (see :mod:`psmscene.synth.writ
 ``gt/mount.json`` ``{"height": m, "pitch": rad (down), "roll": rad}``,
 ``gt/world.json`` (walls, clutter parts, ceiling height) and ``gt/synth.json`` (scene,
 seed, frames, rate, render version, measured clutterness and valid-depth share, sensor
-parameters). ``gt/psm.json`` is the interpretation.json schema::
+parameters). ``gt/psm.json`` is the interpretation.json schema, written with
+:mod:`psmscene.io.psm_json`::
 
     {"frames": N,
      "ground": {"normal_camera": [nx, ny, nz], "height": h},

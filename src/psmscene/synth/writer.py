@@ -37,6 +37,7 @@ from psmscene.errors import ConfigError, InputError
 from psmscene.frames import CLUTTER
 from psmscene.io.atomic import write_json_atomic, write_text_atomic
 from psmscene.io.labels import write_label_png
+from psmscene.io.psm_json import ground_json
 from psmscene.io.trajectory import write_tum_trajectory
 from psmscene.synth.frame import Synthesizer
 from psmscene.synth.scenes import Scene, get_scene
@@ -221,10 +222,7 @@ def _render_into(
     write_tum_trajectory(root / "groundtruth.txt", stamps, poses)
     psm = {
         "frames": n,
-        "ground": {
-            "normal_camera": [float(v) for v in sc.mount.normal_camera],
-            "height": sc.mount.height,
-        },
+        "ground": ground_json(sc.mount.normal_camera, sc.mount.height),
         "walls": [{**w.to_json(), "observed_pixels": wall_pixels[w.id]} for w in sc.world.walls],
     }
     write_json_atomic(root / "gt" / "psm.json", psm)
