@@ -7,6 +7,7 @@ import pytest
 from psmscene.config import HypothesisConfig, VisibilityConfig
 from psmscene.errors import InputError
 from psmscene.geometry import along_line, signed_distance
+from psmscene.io.psm_json import walls_from_json, walls_to_json
 from psmscene.psm.model import (
     Endpoint,
     EndpointType,
@@ -15,8 +16,6 @@ from psmscene.psm.model import (
     WallSegment,
     is_physically_valid,
     validity_problems,
-    walls_from_json,
-    walls_to_json,
 )
 
 D, O, I = EndpointType.DIHEDRAL, EndpointType.OCCLUDING, EndpointType.INDEFINITE

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from psmscene.clutter import ClutterRegion
-from psmscene.frames import GroundPlane
+from psmscene.frames import ClutterRegion, GroundPlane
 from psmscene.io.atomic import write_json_atomic
 from psmscene.io.ply import write_ply
-from psmscene.psm.model import PSMHypothesis, walls_to_json
+from psmscene.io.psm_json import ground_json, walls_to_json
+from psmscene.psm.model import PSMHypothesis
 
 
 def interpretation_dict(
@@ -24,12 +24,7 @@ def interpretation_dict(
     """The interpretation.json document (CONTRACT.md section 2); ``extra`` adds fields."""
     doc: dict[str, Any] = {
         "frames": int(frames),
-        "ground": None
-        if ground is None
-        else {
-            "normal_camera": [float(v) for v in ground.normal_camera],
-            "height": float(ground.height),
-        },
+        "ground": None if ground is None else ground_json(ground.normal_camera, ground.height),
         "walls": walls_to_json(model.walls),
         "clutter": [
             {

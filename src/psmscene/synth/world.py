@@ -26,6 +26,7 @@ import numpy as np
 
 from psmscene.frames import GroundPlane
 from psmscene.geometry import Pose2, along_line, line_through, signed_distance, transform_line
+from psmscene.io.psm_json import segment_json, wall_json
 
 EndpointType = Literal["dihedral", "occluding", "indefinite"]
 ENDPOINT_TYPES: tuple[str, ...] = ("dihedral", "occluding", "indefinite")
@@ -116,21 +117,9 @@ class Wall:
         return replace(w, alpha=alpha, d=d)
 
     def to_json(self) -> dict[str, Any]:
-        """The interpretation.json form (CONTRACT.md section 2)."""
-        return {
-            "id": self.id,
-            "alpha": self.alpha,
-            "d": self.d,
-            "segments": [
-                {
-                    "start": list(s.start),
-                    "start_type": s.start_type,
-                    "end": list(s.end),
-                    "end_type": s.end_type,
-                }
-                for s in self.segments
-            ],
-        }
+        """The interpretation.json form (CONTRACT.md section 2), by :mod:`psmscene.io.psm_json`."""
+        segments = [segment_json(s.start, s.start_type, s.end, s.end_type) for s in self.segments]
+        return wall_json(self.id, self.alpha, self.d, segments)
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,6 +253,15 @@ def cylinder(
     return ClutterObject(kind, (Cylinder(_p2(center), radius, 0.0, height),), material)
 
 
+def _legs(c: Point2, hx: float, hy: float, yaw: float, leg: float, z1: float) -> list[Part]:
+    """Four square legs of side ``leg`` from the ground to ``z1``, at (+-hx, +-hy) about ``c``
+    in the frame turned by ``yaw``."""
+    return [
+        Box(_add(c, _rot(sx * hx, sy * hy, yaw)), (leg, leg), yaw, 0.0, z1)
+        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    ]
+
+
 def chair(
     center: Sequence[float],
     yaw: float,
@@ -278,8 +276,7 @@ def chair(
     t = 0.04  # seat thickness
     parts: list[Part] = [Box(c, (seat, seat), yaw, seat_height - t, seat_height)]
     h = seat / 2 - leg / 2
-    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-        parts.append(Box(_add(c, _rot(sx * h, sy * h, yaw)), (leg, leg), yaw, 0.0, seat_height - t))
+    parts += _legs(c, h, h, yaw, leg, seat_height - t)
     back_c = _add(c, _rot(-seat / 2 + 0.02, 0.0, yaw))
     parts.append(Box(back_c, (0.04, seat), yaw, seat_height, back_height))
     return ClutterObject("chair", tuple(parts), material)
@@ -299,8 +296,7 @@ def table(
     sx, sy = float(size[0]), float(size[1])
     parts: list[Part] = [Box(c, (sx, sy), yaw, height - top, height)]
     hx, hy = sx / 2 - leg / 2 - 0.03, sy / 2 - leg / 2 - 0.03
-    for ax, ay in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-        parts.append(Box(_add(c, _rot(ax * hx, ay * hy, yaw)), (leg, leg), yaw, 0.0, height - top))
+    parts += _legs(c, hx, hy, yaw, leg, height - top)
     return ClutterObject("table", tuple(parts), material)
 
 
