@@ -30,6 +30,7 @@ from psmscene.perceive import Percept, Perception
 from psmscene.psm.filter import FilterStep, HypothesisFilter
 from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
+from psmscene.psm.labelids import WallLabelIds, relabelled
 from psmscene.psm.model import PSMHypothesis
 from psmscene.render import label_images, project_model
 
@@ -52,6 +53,7 @@ class FrameResult:
     timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
     plane_labels: np.ndarray | None = None  # (H, W) uint16 when labels were requested
     scene_labels: np.ndarray | None = None
+    wall_ids: dict[int, int] | None = None  # with the labels: model wall id -> label id - 100
 
     @property
     def model(self) -> PSMHypothesis:
@@ -65,7 +67,9 @@ class FrameResult:
 
 @dataclass(slots=True)
 class Interpretation:
-    """The final output of a run: the MAP model and the clutter regions (CONTRACT.md 2)."""
+    """The final output of a run: the MAP model and the clutter regions (CONTRACT.md 2).
+    The model's walls carry their output ids, the ids of the label images
+    (:mod:`psmscene.psm.labelids`)."""
 
     frames: int
     model: PSMHypothesis
@@ -91,6 +95,7 @@ class Interpreter:
         self.floor = FloorMap(fs.floor_cell, fs.floor_min_count)
         self.frames = 0
         self.last: FrameResult | None = None
+        self.wall_ids = WallLabelIds()
 
     def perceive(self, frame: Frame) -> Percept:
         """Stage 1 of a frame (:meth:`psmscene.perceive.Perception.perceive`: ground, pose,
@@ -150,13 +155,16 @@ class Interpreter:
             yield self.step(frame, labels(frame))
 
     def paint(self, frame: Frame, result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
-        """labels/plane and labels/scene of the MAP hypothesis for this frame."""
+        """labels/plane and labels/scene of the MAP hypothesis for this frame (sets
+        ``result.wall_ids``, the output ids of its walls)."""
+        result.wall_ids = self.wall_ids.of_model(result.model, self._live_wall_ids())
         projection = project_model(
             result.model,
             result.world_from_camera,
             frame.camera,
             observed_depth=frame.depth,
             margin=self.cfg.output.clutter_margin,
+            wall_ids=result.wall_ids,
         )
         v_ok, c_ok = self._explained(result)
         return label_images(projection, frame.depth, result.features, v_ok, c_ok, self.cfg.output)
@@ -185,9 +193,14 @@ class Interpreter:
         if chunks:
             self.clutter.add(np.concatenate(chunks), self.cfg.output.clutter_points_per_frame)
 
+    def _live_wall_ids(self) -> set[int]:
+        return {w.id for h in self.filter.hypotheses for w in h.walls}
+
     def finish(self) -> Interpretation:
-        """The final MAP model and the clutter regions it leaves unexplained."""
+        """The final MAP model (walls with their output ids) and the clutter regions it
+        leaves unexplained."""
         model = self.filter.map
+        model = relabelled(model, self.wall_ids.of_model(model, self._live_wall_ids()))
         regions = self.clutter.regions(
             model, self.cfg.output, self.cfg.likelihood, self.cfg.features.min_height
         )

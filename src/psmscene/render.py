@@ -47,8 +47,11 @@ def project_model(
     stride: int = 1,
     observed_depth: np.ndarray | None = None,
     margin: float = 0.1,
+    wall_ids: dict[int, int] | None = None,
 ) -> ModelProjection:
     """Ray-cast the ground and the walls of ``h`` for every pixel of the (strided) image.
+    Wall k is painted ``WALL_BASE + wall_ids[k]`` (the output id, psm.labelids), or
+    ``WALL_BASE + k`` without ``wall_ids``.
 
     With ``observed_depth``, a wall also continues past its *indefinite* ends (its end has
     not been seen, so it may go on) wherever the observation does not contradict it: where
@@ -83,7 +86,7 @@ def project_model(
             inside |= (along >= s.start.t) & (along <= s.end.t)
         ok &= inside
         best[ok] = tw[ok]
-        labels[ok] = WALL_BASE + w.id
+        labels[ok] = WALL_BASE + (w.id if wall_ids is None else wall_ids[w.id])
     if observed_depth is not None:
         z_obs = observed_depth[::stride, ::stride]
         for w in h.walls:
@@ -104,7 +107,7 @@ def project_model(
                 beyond |= along > last.t
             ok = beyond & (tw > 0) & (tw < best) & (z_obs > 0) & (z_obs <= tw + margin)
             best[ok] = tw[ok]
-            labels[ok] = WALL_BASE + w.id
+            labels[ok] = WALL_BASE + (w.id if wall_ids is None else wall_ids[w.id])
     return ModelProjection(labels, best, float(o[2]), dz)
 
 
