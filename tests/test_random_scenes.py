@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from psmscene.errors import ConfigError
-from psmscene.synth import verify_sequence, write_sequence
+from psmscene.cli import main
+from psmscene.synth import verify_sequence
 from psmscene.synth.random_scenes import (
     FAMILIES,
     ROBOT_CLEARANCE,
@@ -82,7 +83,10 @@ def test_an_unknown_family_is_a_clear_error() -> None:
 @pytest.mark.slow
 def test_a_rendered_random_scene_passes_the_truth_self_test(tmp_path: Path) -> None:
     out = tmp_path / "seq"
-    write_sequence(random_scene(3, "junction"), out, frames=3)
+    args = ["synth", "--random", "3", "--family", "junction", "--frames", "3", "--out", str(out)]
+    assert main(args) == 0
+    meta = json.loads((out / "gt" / "synth.json").read_text())
+    assert meta["scene"] == "random-junction-3" and meta["frames"] == 3
     report = verify_sequence(out)
     assert report.ok, report.summary()
     psm = json.loads((out / "gt" / "psm.json").read_text())

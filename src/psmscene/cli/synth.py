@@ -1,4 +1,4 @@
-"""``psmscene synth``: render a built-in synthetic scene into a sequence folder."""
+"""``psmscene synth``: render a built-in or a randomised synthetic scene into a sequence folder."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from psmscene.cli.common import command_parser
+from psmscene.synth.random_scenes import FAMILIES, random_scene
 from psmscene.synth.scenes import get_scene, scene_names
 from psmscene.synth.writer import write_sequence
 
@@ -15,13 +16,25 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         sub,
         "synth",
         description=(
-            "Render a built-in synthetic scene (a TUM-style folder with camera.json, "
-            "groundtruth.txt and gt/) for tests, benchmarks and demos. "
-            f"Scenes: {', '.join(scene_names())}."
+            "Render a built-in synthetic scene, or a randomised one (--random SEED), as a "
+            "TUM-style folder with camera.json, groundtruth.txt and gt/ for tests, benchmarks "
+            f"and demos. Scenes: {', '.join(scene_names())}."
         ),
     )
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--scene", metavar="NAME", help="one of: " + ", ".join(scene_names()))
+    which.add_argument(
+        "--random",
+        type=int,
+        metavar="SEED",
+        help="a randomised scene of --family (floor plan, contents, mount, path, sensor), "
+        "the same for the same SEED",
+    )
     p.add_argument(
-        "--scene", required=True, metavar="NAME", help="one of: " + ", ".join(scene_names())
+        "--family",
+        choices=(*FAMILIES, "mixed"),
+        default="mixed",
+        help="family of --random: corridor, junction, room, hall or mixed (default)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="sequence folder to write")
     p.add_argument(
@@ -29,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="N",
-        help="seed of the noise and textures (default 0)",
+        help="seed of the noise and textures (default 0; with --random: SEED)",
     )
     p.add_argument(
         "--frames",
@@ -43,7 +56,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    scene = get_scene(args.scene)  # unknown name: one-line ConfigError listing the scenes
+    if args.random is not None:
+        scene = random_scene(args.random, args.family)
+        seed = args.random if args.seed == 0 else args.seed
+    else:
+        scene = get_scene(args.scene)  # unknown name: one-line ConfigError listing the scenes
+        seed = args.seed
     n = scene.frames if args.frames is None else args.frames
     tty = sys.stderr.isatty()
 
@@ -52,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"\rrendering {scene.name}: {done}/{total}", end="", file=sys.stderr, flush=True)
 
     summary = write_sequence(
-        scene, args.out, seed=args.seed, frames=n, force=args.force, progress=progress
+        scene, args.out, seed=seed, frames=n, force=args.force, progress=progress
     )
     if tty:
         print(file=sys.stderr)
