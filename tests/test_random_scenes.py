@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from psmscene.errors import ConfigError
 from psmscene.cli import main
+from psmscene.errors import ConfigError
 from psmscene.synth import verify_sequence
 from psmscene.synth.random_scenes import (
     FAMILIES,
