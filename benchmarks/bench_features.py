@@ -52,7 +52,7 @@ import test_extract as scenes  # noqa: E402
 from psmscene.camera import backproject  # noqa: E402
 from psmscene.config import Config  # noqa: E402
 from psmscene.features.extract import LineFitter, extract_features  # noqa: E402
-from psmscene.frames import GroundPlane  # noqa: E402
+from psmscene.frames import CameraIntrinsics, GroundPlane  # noqa: E402
 from psmscene.ground import GroundEstimator  # noqa: E402
 from psmscene.io.sequence import open_sequence  # noqa: E402
 from psmscene.io.trajectory import read_tum_trajectory  # noqa: E402
@@ -68,6 +68,7 @@ class BenchFrame:
     valid: np.ndarray
     ground: GroundPlane
     world_from_camera: np.ndarray
+    camera: CameraIntrinsics
 
 
 def analytic_frames() -> list[BenchFrame]:
@@ -86,7 +87,7 @@ def analytic_frames() -> list[BenchFrame]:
         depth, ids = scenes.render(sc)
         pts = backproject(depth, scenes.CAMERA, scenes.STRIDE)
         g = scenes.true_ground(sc, pts, ids[:: scenes.STRIDE, :: scenes.STRIDE])
-        out.append(BenchFrame(name, pts, pts[..., 2] > 0, g, g.local_from_camera))
+        out.append(BenchFrame(name, pts, pts[..., 2] > 0, g, g.local_from_camera, scenes.CAMERA))
     return out
 
 
@@ -108,7 +109,7 @@ def sequence_frames(
         wfc = g.local_from_camera
         if traj is not None and (path / "gt").is_dir():
             wfc = traj.poses[int(np.argmin(np.abs(traj.timestamps - frame.timestamp)))]
-        out.append(BenchFrame(label, pts, pts[..., 2] > 0, g, wfc))
+        out.append(BenchFrame(label, pts, pts[..., 2] > 0, g, wfc, frame.camera))
     return out
 
 
@@ -128,7 +129,8 @@ def time_frames(
                 f.valid,
                 f.ground,
                 f.world_from_camera,
-                cfg,
+                f.camera,
+                cfg.features,
                 np.random.default_rng(i),
                 line_fit=line_fit,
                 timings=tm,
@@ -182,7 +184,8 @@ def analytic_quality(cfg: Config, line_fit: LineFitter | None) -> str:
         pts = backproject(depth, scenes.CAMERA, scenes.STRIDE)
         g = scenes.true_ground(sc, pts, ids[:: scenes.STRIDE, :: scenes.STRIDE])
         feats = extract_features(
-            pts, pts[..., 2] > 0, g, g.local_from_camera, cfg, np.random.default_rng(0),
+            pts, pts[..., 2] > 0, g, g.local_from_camera, scenes.CAMERA, cfg.features,
+            np.random.default_rng(0),
             line_fit=line_fit,
         )  # fmt: skip
         lines = sorted(set(sc.wall_lines()))

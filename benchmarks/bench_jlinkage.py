@@ -353,14 +353,16 @@ import time, sys
 t0 = time.perf_counter()
 sys.path.insert(0, {src!r})
 import numpy as np
+from psmscene.config import FeatureConfig
 from psmscene.features.jlinkage import JLinkageParams, fit_line_segments
 from psmscene.features.line_ransac import RansacLineParams, fit_line_segments_ransac
 t1 = time.perf_counter()
+unit = FeatureConfig(min_line_weight=0.0)  # unit weights
 rng = np.random.default_rng(0)
 pts = rng.uniform(0, 2, (300, 2)); pts[:150, 1] = 1.0
-fit_line_segments(pts, None, JLinkageParams(), rng)
+fit_line_segments(pts, None, JLinkageParams.from_config(unit), rng)
 t2 = time.perf_counter()
-fit_line_segments_ransac(pts, None, RansacLineParams(), rng)
+fit_line_segments_ransac(pts, None, RansacLineParams.from_config(unit), rng)
 t3 = time.perf_counter()
 print(f"import {{1e3*(t1-t0):.0f}} ms, first J-linkage call {{1e3*(t2-t1):.0f}} ms, "
       f"first RANSAC call {{1e3*(t3-t2):.0f}} ms (process CPU {{time.process_time():.1f}} s)")

@@ -267,7 +267,8 @@ def evaluate_sequence(
             valid,
             ground,
             world_from_camera,
-            cfg,
+            frame.camera,
+            cfg.features,
             np.random.default_rng(frame.index),
             line_fit=line_fit,
         )

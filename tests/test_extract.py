@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from psmscene.camera import backproject
-from psmscene.config import Config, FeatureConfig
+from psmscene.config import FeatureConfig
 from psmscene.features.extract import extract_features
 from psmscene.frames import CameraIntrinsics, GroundPlane, PixelKind
 from psmscene.geometry import Pose2, angle_difference, normalize_line, rigid_matrix
@@ -185,7 +185,7 @@ def run_scene(
     pose = pose or Pose2.identity()
     wfc = pose.matrix4() @ ground.local_from_camera
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, wfc, cfg or FeatureConfig(),
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, wfc, CAMERA, cfg or FeatureConfig(),
         np.random.default_rng(seed),
     )  # fmt: skip
     return feats, ids_grid, depth
@@ -289,6 +289,20 @@ def test_small_cluster_is_noise(corner):
     assert feats.noise_clusters >= 1
 
 
+def test_features_come_with_their_height_in_view(corner):
+    # extraction returns finished features: a wall rises through the top of the view, the
+    # faces of the 0.5 m box and bin stop well below it (paper II-D; priors of II-F)
+    scene, feats, _, _ = corner
+    walls = [f for line in scene.wall_lines() for f in matches(feats, *line)]
+    assert len(walls) == 2
+    for f in feats.vertical:
+        assert math.isfinite(f.top) and math.isfinite(f.visible_top)
+        assert f.visible_top > HEIGHT
+        assert f.is_capped(0.3, 2.2) != any(f is g for g in walls)
+    for f in walls:
+        assert abs(f.top - f.visible_top) < 0.1
+
+
 def test_features_are_in_the_world_frame():
     scene = corner_scene()
     pose = Pose2(1.5, -0.7, math.radians(35.0))
@@ -341,7 +355,13 @@ def test_empty_frame_gives_no_features():
     valid = np.zeros((240, 320), dtype=bool)
     ground = GroundPlane(np.array([0.0, -1.0, 0.0]), 0.8, valid.copy(), STRIDE)
     feats = extract_features(
-        depth, valid, ground, ground.local_from_camera, Config(), np.random.default_rng(0)
+        depth,
+        valid,
+        ground,
+        ground.local_from_camera,
+        CAMERA,
+        FeatureConfig(),
+        np.random.default_rng(0),
     )
     assert feats.vertical == [] and feats.point_sets == []
     assert np.all(feats.pixel_kind == PixelKind.INVALID) and np.all(feats.pixel_feature == -1)
@@ -356,7 +376,7 @@ def test_points_missed_by_the_ground_mask_near_the_floor_are_ground():
     ground = true_ground(scene, points, ids_grid)
     ground.mask[::3] = False  # the ground stage missed every third row
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     assert np.mean(feats.pixel_kind[ids_grid == FLOOR] == PixelKind.GROUND) > 0.99
@@ -371,7 +391,7 @@ def test_high_points_are_ceiling():
     ground = true_ground(scene, points, ids_grid)
     fc = FeatureConfig()
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, fc,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA, fc,
         np.random.default_rng(0),
     )  # fmt: skip
     z = points @ ground.local_from_camera[2, :3] + scene.height
@@ -398,7 +418,7 @@ def test_low_ceiling_is_detected():
     ids_grid = ids[::STRIDE, ::STRIDE]
     ground = true_ground(scene, points, ids_grid)
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     c = ceil[::STRIDE, ::STRIDE]
@@ -428,7 +448,7 @@ def test_doorway_behind_a_low_bin_and_beyond_range_is_still_split():
     points = backproject(depth, CAMERA, STRIDE)
     ground = true_ground(scene, points, ids[::STRIDE, ::STRIDE])
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     found = matches(feats, *scene.wall_lines()[0])

@@ -9,6 +9,7 @@ import numpy as np
 from render_rgbd import Plane, default_scene, render, true_ground
 
 from psmscene.camera import backproject
+from psmscene.config import PoseConfig
 from psmscene.geometry import Pose2
 from psmscene.icp import (
     IcpSettings,
@@ -16,10 +17,10 @@ from psmscene.icp import (
     TrackTerms,
     build_target,
     refine_3dof,
-    source_from_target,
+    source_points,
 )
 
-SETTINGS = IcpSettings(iterations=20)
+SETTINGS = IcpSettings.from_config(PoseConfig(icp_iterations=20))
 TRUTH = Pose2(0.05, 0.01, math.radians(2.0))
 
 
@@ -55,7 +56,7 @@ def test_target_keeps_walls_and_drops_ground_and_creases() -> None:
 
 
 def test_icp_alone_recovers_a_known_motion() -> None:
-    src, depth = source_from_target(_target(TRUTH), 1500)
+    src, depth = source_points(_target(TRUTH), 1500)
     res = refine_3dof(src, depth, _target(Pose2()), Pose2(0.02, 0.03, 0.0), SETTINGS)
     dist, ang = _error(res.delta)
     assert res.refined and res.matches > 500
@@ -64,7 +65,7 @@ def test_icp_alone_recovers_a_known_motion() -> None:
 
 
 def test_icp_on_noisy_depth_stays_within_a_few_millimetres() -> None:
-    src, depth = source_from_target(_target(TRUTH, seed=2), 1500)
+    src, depth = source_points(_target(TRUTH, seed=2), 1500)
     res = refine_3dof(src, depth, _target(Pose2(), seed=1), TRUTH, SETTINGS)
     dist, ang = _error(res.delta)
     assert dist < 0.005 and ang < 0.1, (dist, ang)
@@ -73,7 +74,7 @@ def test_icp_on_noisy_depth_stays_within_a_few_millimetres() -> None:
 def test_one_wall_leaves_motion_along_it_at_the_initial_guess() -> None:
     """Facing a single wall (x = 3.5): y is unconstrained and must not be invented."""
     truth = Pose2(0.05, 0.0, 0.0)
-    src, depth = source_from_target(_target(truth, "front"), 1500)
+    src, depth = source_points(_target(truth, "front"), 1500)
     initial = Pose2(0.0, 0.03, 0.0)  # wrong in x (observable) and y (not observable)
     res = refine_3dof(src, depth, _target(Pose2(), "front"), initial, SETTINGS)
     assert abs(res.delta.x - truth.x) < 2e-3  # corrected towards the wall
@@ -82,7 +83,7 @@ def test_one_wall_leaves_motion_along_it_at_the_initial_guess() -> None:
 
 def test_track_terms_fix_the_direction_icp_cannot_see() -> None:
     truth = Pose2(0.05, 0.02, 0.0)
-    src, depth = source_from_target(_target(truth, "front"), 1500)
+    src, depth = source_points(_target(truth, "front"), 1500)
     rng = np.random.default_rng(0)
     a = rng.uniform([0.5, -1.0], [3.0, 1.0], (30, 2))
     b = truth.apply(a)

@@ -1,5 +1,6 @@
 """J-linkage line segments on synthetic map cells with known lines (paper II-D)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,15 @@ from psmscene.features import JLinkageParams, LineFit, fit_line_segments
 from psmscene.geometry import angle_difference, line_through, signed_distance
 
 CELL = 0.03
-PARAMS = JLinkageParams()  # unit weights unless a test says otherwise: min_line_weight = 0
+
+
+def jl_params(**changes: float) -> JLinkageParams:
+    """The config's J-linkage parameters for unit weights (min_line_weight 0), with changes."""
+    base = JLinkageParams.from_config(FeatureConfig(min_line_weight=0.0))
+    return dataclasses.replace(base, **changes)
+
+
+PARAMS = jl_params()  # unit weights unless a test says otherwise: min_line_weight = 0
 
 
 def cells(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,7 +197,7 @@ def test_heavy_cells_beat_many_light_stray_cells() -> None:
     light = np.c_[np.arange(0.015, 1.5, CELL), np.full(50, 2.015)]
     pts = np.vstack([heavy, light])
     w = np.concatenate([np.full(len(heavy), 100.0), np.ones(len(light))])
-    params = JLinkageParams(min_line_weight=200.0)
+    params = jl_params(min_line_weight=200.0)
     result = fit(pts, w, params)
     assert len(result.segments) == 1
     assert abs(abs(result.segments[0].d) - 1.015) < 0.005
@@ -223,7 +232,7 @@ def test_paper_full_matrix_clustering_finds_the_same_lines() -> None:
             [wall((0, 2), (2, 2), rng), wall((2, 2), (2, 0), rng), wall((0, 1), (1.5, 1.3), rng)]
         )
     )
-    for params in (JLinkageParams(link_radius=math.inf), JLinkageParams(merge_rms_ratio=0.0)):
+    for params in (jl_params(link_radius=math.inf), jl_params(merge_rms_ratio=0.0)):
         result = fit(pts, w, params)
         assert_consistent(result, len(pts))
         for ends in [((0, 2), (2, 2)), ((2, 2), (2, 0)), ((0, 1), (1.5, 1.3))]:
@@ -235,7 +244,7 @@ def test_range_dependent_threshold_keeps_a_noisy_far_wall_whole() -> None:
     """Depth noise grows with range: a wall 4.5 m away is ~10 cm thick on the map."""
     rng = np.random.default_rng(12)
     pts, w = cells(wall((4.5, -1.5), (4.5, 1.5), rng, noise=0.03))
-    near = JLinkageParams(inlier_distance_per_m2=0.003)
+    near = jl_params(inlier_distance_per_m2=0.003)
     result = fit(pts, w, near, origin=np.zeros(2))
     assert len(result.segments) == 1
     assert matches(result.segments[0], (4.5, -1.5), (4.5, 1.5), tol_d=0.02)
@@ -262,7 +271,7 @@ def test_bad_input_raises_value_error() -> None:
     with pytest.raises(ValueError, match="finite"):
         fit(np.full((5, 2), np.nan))
     with pytest.raises(ValueError, match="inlier_distance"):
-        JLinkageParams(inlier_distance=0.0)
+        jl_params(inlier_distance=0.0)
 
 
 def test_params_from_config() -> None:

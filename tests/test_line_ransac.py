@@ -1,21 +1,35 @@
 """Sequential-RANSAC baseline on the synthetic map cells of test_jlinkage, and where it differs."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from test_jlinkage import CELL, _ends_along_x, assert_consistent, cells, matches, wall
+from test_jlinkage import (
+    CELL,
+    _ends_along_x,
+    assert_consistent,
+    cells,
+    jl_params,
+    matches,
+    wall,
+)
 
 from psmscene.config import FeatureConfig
 from psmscene.features import (
-    JLinkageParams,
     LineFit,
     RansacLineParams,
     fit_line_segments,
     fit_line_segments_ransac,
 )
 
-PARAMS = RansacLineParams()
+UNIT = FeatureConfig(min_line_weight=0.0)  # unit cell weights unless a test says otherwise
+PARAMS = RansacLineParams.from_config(UNIT)
+
+
+def rs_params(**changes: float) -> RansacLineParams:
+    """The baseline's parameters for unit weights, with changes."""
+    return dataclasses.replace(PARAMS, **changes)
 
 
 def fit(points, weights=None, params=PARAMS, seed=0, **kw) -> LineFit:
@@ -88,11 +102,11 @@ def test_needs_a_line_count_jlinkage_does_not() -> None:
     pts, w = cells(np.vstack([wall(p, q, rng) for p, q in walls]))
     found = []
     for k in (1, 2, 3):
-        segs = fit(pts, w, RansacLineParams(max_lines=k)).segments
+        segs = fit(pts, w, rs_params(max_lines=k)).segments
         found.append(sum(any(matches(s, *e) for s in segs) for e in walls))
     assert found == [1, 2, 3]
     # J-linkage has no line count: its clustering ends when no two clusters share a line
-    jl = fit_line_segments(pts, w, JLinkageParams(), np.random.default_rng(0))
+    jl = fit_line_segments(pts, w, jl_params(), np.random.default_rng(0))
     assert len(jl.segments) == 3
     assert all(any(matches(s, *e) for s in jl.segments) for e in walls)
 
@@ -106,7 +120,7 @@ def test_sequential_removal_cuts_a_face_that_crosses_the_wall_line() -> None:
         pts, w = cells(np.vstack([wall((0, 2), (3, 2), rng), wall(*face, rng)]))
         on_face = pts[:, 0] > 3.2
         rs = fit(pts, w, seed=seed)
-        jl = fit_line_segments(pts, w, JLinkageParams(), np.random.default_rng(seed))
+        jl = fit_line_segments(pts, w, jl_params(), np.random.default_rng(seed))
         solid = on_face & (w >= 0.1 * np.median(w[on_face]))  # not the 1-2 point tail cells
         assert len(np.unique(jl.labels[solid])) == 1 and jl.labels[solid][0] >= 0
         assert len(jl.segments) == 2
@@ -125,7 +139,7 @@ def test_more_spurious_segments_on_clutter_blobs_than_jlinkage() -> None:
             blob, bw = cells(np.stack([2 + r * np.cos(ang), r * np.sin(ang)], axis=1))
             rs_total += len(fit(blob, bw, seed=seed).segments)
             jl_total += len(
-                fit_line_segments(blob, bw, JLinkageParams(), np.random.default_rng(seed)).segments
+                fit_line_segments(blob, bw, jl_params(), np.random.default_rng(seed)).segments
             )
     assert jl_total == 0
     assert rs_total >= 3
@@ -137,6 +151,6 @@ def test_params_from_config_and_validation() -> None:
     assert p.iterations == cfg.line_ransac_iterations and p.max_lines == cfg.line_ransac_max_lines
     assert p.inlier_distance == cfg.line_inlier_distance
     with pytest.raises(ValueError):
-        RansacLineParams(iterations=-1)
+        rs_params(iterations=-1)
     with pytest.raises(ValueError):
-        RansacLineParams(inlier_distance=-1.0)
+        rs_params(inlier_distance=-1.0)

@@ -11,7 +11,13 @@ from render_rgbd import default_scene, render, true_ground
 
 from psmscene.camera import backproject
 from psmscene.config import PoseConfig
-from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, world_from_camera
+from psmscene.frames import (
+    CameraIntrinsics,
+    Frame,
+    GroundPlane,
+    PoseQuality,
+    world_from_camera,
+)
 from psmscene.geometry import Pose2
 from psmscene.pose import (
     PoseTracker,
@@ -110,10 +116,10 @@ def test_sample_depth_rejects_holes_and_edges() -> None:
 
 
 def test_first_frame_is_identity_and_defines_the_world() -> None:
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     frame, ground, pts = _inputs(0.0, 0.0, 0.0)
     est = tracker.track(frame, ground, pts)
-    assert est.pose == Pose2.identity() and not est.predicted and est.quality == "good"
+    assert est.pose == Pose2.identity() and not est.predicted and est.quality == PoseQuality.GOOD
     m = world_from_camera(ground, est.pose)
     assert m[2, 3] == pytest.approx(0.8)  # camera 0.8 m above the world's ground z = 0
 
@@ -124,19 +130,19 @@ def test_first_frame_is_identity_and_defines_the_world() -> None:
     ids=["rotation-in-place", "forward-left", "forward-right"],
 )
 def test_known_motion_is_recovered(motion: tuple[float, float, float]) -> None:
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     tracker.track(*_inputs(0.0, 0.0, 0.0, 0, seed=10))
     est = tracker.track(*_inputs(*motion, 1, seed=11))
     truth = Pose2(motion[0], motion[1], math.radians(motion[2]))
     dist, ang = _step_error(truth, est.delta)
     assert dist < 0.01 and ang < 0.2, (dist, ang)
-    assert not est.predicted and est.quality == "good"
+    assert not est.predicted and est.quality == PoseQuality.GOOD
     assert est.inliers >= 50 and est.correspondences >= est.inliers
     assert est.icp_residual < 0.01
 
 
 def test_short_trajectory_stays_within_a_centimetre() -> None:
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     worst = 0.0
     for k in range(8):
         truth = Pose2(0.03 * k, 0.005 * k, math.radians(1.5 * k))
@@ -149,7 +155,7 @@ def test_short_trajectory_stays_within_a_centimetre() -> None:
 
 def test_frame_without_ground_still_tracks() -> None:
     """Walls only, no floor in view: the ground of the mount (measured=False) is used."""
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     f0, g0, p0 = _inputs(0.0, 0.0, 0.0, 0, floor=False)
     f1, g1, p1 = _inputs(0.05, 0.0, 2.0, 1, floor=False)
     for g in (g0, g1):
@@ -162,7 +168,7 @@ def test_frame_without_ground_still_tracks() -> None:
 
 
 def test_frame_without_depth_is_predicted_by_constant_motion() -> None:
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     tracker.track(*_inputs(0.0, 0.0, 0.0, 0))
     est1 = tracker.track(*_inputs(0.04, 0.0, 1.0, 1))
     frame, ground, _ = _inputs(0.08, 0.0, 2.0, 2)
@@ -170,7 +176,7 @@ def test_frame_without_depth_is_predicted_by_constant_motion() -> None:
     pts = backproject(blind.depth, blind.camera, 2)
     ground.mask[:] = False
     est2 = tracker.track(blind, ground, pts)
-    assert est2.predicted and est2.quality == "lost"
+    assert est2.predicted and est2.quality == PoseQuality.LOST
     d = est1.delta.inverse().compose(est2.delta)  # constant motion (paper footnote 2)
     assert abs(d.x) < 1e-9 and abs(d.y) < 1e-9 and abs(d.theta) < 1e-9
     # the next frame with depth is tracked from the last frame that had depth
@@ -181,19 +187,19 @@ def test_frame_without_depth_is_predicted_by_constant_motion() -> None:
 
 def test_textureless_frame_is_predicted_then_refined_by_icp() -> None:
     """No corners at all: constant motion is the initial guess, ICP on the walls corrects it."""
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     tracker.track(*_inputs(0.0, 0.0, 0.0, 0))
     tracker.track(*_inputs(0.04, 0.0, 1.0, 1))
     frame, ground, pts = _inputs(0.07, 0.01, 1.5, 2)  # not the constant-motion pose
     flat = Frame(2, "flat", 0.2, np.full_like(frame.rgb, 128), frame.depth, frame.camera)
     est = tracker.track(flat, ground, pts)
-    assert est.predicted and est.correspondences == 0 and est.quality == "poor"
+    assert est.predicted and est.correspondences == 0 and est.quality == PoseQuality.POOR
     dist, ang = _step_error(Pose2(0.07, 0.01, math.radians(1.5)), est.pose)
     assert dist < 0.01 and ang < 0.2, (dist, ang)
 
 
 def test_blank_frame_is_lost_without_exception() -> None:
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     tracker.track(*_inputs(0.0, 0.0, 0.0, 0))
     frame, ground, _ = _inputs(0.0, 0.0, 0.0, 0)
     blank = Frame(
@@ -201,7 +207,7 @@ def test_blank_frame_is_lost_without_exception() -> None:
     )
     ground.mask[:] = False
     est = tracker.track(blank, ground, backproject(blank.depth, blank.camera, 2))
-    assert est.predicted and est.quality == "lost" and np.isnan(est.icp_residual)
+    assert est.predicted and est.quality == PoseQuality.LOST and np.isnan(est.icp_residual)
 
 
 def test_roll_and_pitch_the_ground_does_not_explain_make_tracking_poor() -> None:
@@ -215,11 +221,11 @@ def test_roll_and_pitch_the_ground_does_not_explain_make_tracking_poor() -> None
         roll=math.radians(3),
     )
     ground = true_ground(gpx0, measured=False)  # the filtered, unchanged plane
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     tracker.track(f0, ground, backproject(f0.depth, f0.camera, 2))
     f1 = Frame(1, "1", 0.1, f1.rgb, f1.depth, f1.camera)
     est = tracker.track(f1, ground, backproject(f1.depth, f1.camera, 2))
-    assert est.quality in ("poor", "lost")
+    assert est.quality in (PoseQuality.POOR, PoseQuality.LOST)
 
 
 def test_changed_camera_does_not_raise() -> None:
@@ -230,14 +236,14 @@ def test_changed_camera_does_not_raise() -> None:
     small = Frame(1, "s", 0.1, frame.rgb[::2, ::2].copy(), frame.depth[::2, ::2].copy(), cam)
     g = GroundPlane(ground.normal_camera, 0.8, ground.mask[::2, ::2].copy(), 2)
     est = tracker.track(small, g, backproject(small.depth, cam, 2))
-    assert est.predicted and est.quality == "lost"
+    assert est.predicted and est.quality == PoseQuality.LOST
 
 
 def test_random_input_never_raises() -> None:
     """Noise images, random depth holes and grounds, odd timestamps: always an estimate."""
     rng = np.random.default_rng(3)
     cam = CameraIntrinsics(160, 120, 130.0, 130.0, 79.5, 59.5)
-    tracker = PoseTracker()
+    tracker = PoseTracker(PoseConfig())
     for k in range(12):
         rgb = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
         depth = rng.uniform(0.2, 9.0, (120, 160)).astype(np.float32)
@@ -248,5 +254,5 @@ def test_random_input_never_raises() -> None:
         normal /= np.linalg.norm(normal)
         ground = GroundPlane(normal, float(rng.uniform(0.1, 2)), rng.random((60, 80)) < 0.3, 2)
         est = tracker.track(frame, ground, pts)
-        assert est.quality in ("good", "poor", "lost")
+        assert est.quality in tuple(PoseQuality)
         assert all(math.isfinite(v) for v in (est.pose.x, est.pose.y, est.pose.theta))

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from psmscene.config import PoseConfig
 from psmscene.frames import CameraIntrinsics
 from psmscene.geometry import Pose2
 
@@ -53,23 +54,45 @@ class TrackTerms:
     target_cov: np.ndarray  # (K, 2, 2)
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class IcpSettings:
-    """The knobs of :func:`refine_3dof` (taken from PoseConfig)."""
+    """The knobs of :func:`refine_3dof` and :func:`build_target` (paper II-B).
 
-    iterations: int = 8
-    max_distance: float = 0.10  # m, correspondence gate
-    min_horizontal: float = 0.5  # |n_xy| of a usable target normal
-    min_points: int = 50
-    plane_sigma: float = 0.005  # m, model error of a point-to-plane residual
-    depth_sigma: float = 0.0012  # m
-    depth_sigma_per_m2: float = 0.0019  # m / m^2
-    edge_ratio: float = 0.03
-    target_step: int = 2  # target grid = every target_step-th working-grid cell
-    smooth: int = 3  # box side (target cells) of the point smoothing
-    normal_span: int = 2  # target cells either side for the normal's differences
-    planarity: float = 0.3  # sine of the largest bend at a target normal
-    degenerate_ratio: float = 1e-3
+    No defaults of its own: :meth:`from_config` builds it from the PoseConfig section.
+    """
+
+    iterations: int
+    max_distance: float  # m, correspondence gate
+    min_horizontal: float  # |n_xy| of a usable target normal
+    min_points: int
+    plane_sigma: float  # m, model error of a point-to-plane residual
+    depth_sigma: float  # m
+    depth_sigma_per_m2: float  # m / m^2
+    edge_ratio: float
+    target_step: int  # target grid = every target_step-th working-grid cell
+    smooth: int  # box side (target cells) of the point smoothing
+    normal_span: int  # target cells either side for the normal's differences
+    planarity: float  # sine of the largest bend at a target normal
+    degenerate_ratio: float
+
+    @staticmethod
+    def from_config(pc: PoseConfig) -> IcpSettings:
+        """The ICP settings of a :class:`psmscene.config.PoseConfig` section (the one place)."""
+        return IcpSettings(
+            iterations=pc.icp_iterations,
+            max_distance=pc.icp_max_distance,
+            min_horizontal=pc.icp_min_horizontal,
+            min_points=pc.icp_min_points,
+            plane_sigma=pc.icp_plane_sigma,
+            depth_sigma=pc.depth_sigma,
+            depth_sigma_per_m2=pc.depth_sigma_per_m2,
+            edge_ratio=pc.depth_edge_ratio,
+            target_step=pc.icp_target_step,
+            smooth=pc.icp_smooth,
+            normal_span=pc.icp_normal_span,
+            planarity=pc.icp_planarity,
+            degenerate_ratio=pc.icp_degenerate_ratio,
+        )
 
 
 @dataclass(slots=True)
@@ -224,7 +247,7 @@ def build_target(
     return IcpTarget(local, normals, ok, pts[..., 2].copy(), cam, local_from_camera)
 
 
-def source_from_target(frame: IcpTarget, count: int) -> tuple[np.ndarray, np.ndarray]:
+def source_points(frame: IcpTarget, count: int) -> tuple[np.ndarray, np.ndarray]:
     """An evenly spread subsample of a frame's smoothed, usable points: (M, 3) local, depths."""
     idx = np.flatnonzero(frame.ok.ravel())
     if len(idx) == 0 or count <= 0:
@@ -372,7 +395,7 @@ def refine_3dof(
     """Refine ``initial`` (target_local_from_source_local) by 3-DoF point-to-plane ICP.
 
     ``source`` are (M, 3) smoothed points in the source (current) local frame (see
-    :func:`source_from_target`) with their camera depths ``source_depth``; ``tracks`` the
+    :func:`source_points`) with their camera depths ``source_depth``; ``tracks`` the
     KLT inliers that must also agree. The Jacobian is taken at the target point, whose noise
     is independent of the source point's: taking it at the noisy moved point would correlate
     it with the residual and bias the rotation (errors in variables).

@@ -18,12 +18,10 @@ from psmscene.clutter import ClutterMap, ClutterRegion
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
 from psmscene.frames import (
-    CameraIntrinsics,
     Frame,
     FrameFeatures,
     GroundPlane,
     PoseEstimate,
-    VerticalPlaneFeature,
     world_from_camera,
 )
 from psmscene.geometry import transform_points
@@ -75,29 +73,6 @@ class Interpretation:
     posterior: float
     hypotheses: int
     clutter: list[ClutterRegion]
-
-
-def annotate_vertical_extent(
-    vertical: list[VerticalPlaneFeature], cam_to_world: np.ndarray, camera: CameraIntrinsics
-) -> None:
-    """Set each feature's ``top`` (highest point) and ``visible_top``: the height at which the
-    image's top row cuts the vertical line over the feature's centre (solved in closed form:
-    the image row of a world point is a ratio of linear functions of its height)."""
-    r = cam_to_world[:3, :3]
-    o = cam_to_world[:3, 3]
-    up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
-    den = camera.fy * up[1] + camera.cy * up[2]
-    for f in vertical:
-        z = f.points[:, 2]
-        k = int(0.98 * (len(z) - 1))
-        f.top = float(np.partition(z, k)[k]) if len(z) else math.nan  # 98th percentile
-        tops = []
-        for c in (f.start, f.end):
-            base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
-            # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
-            h = -(camera.fy * base[1] + camera.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
-            tops.append(h if h > 0 else math.inf)
-        f.visible_top = float(min(tops))
 
 
 @dataclass(slots=True)
@@ -161,8 +136,9 @@ class Interpreter:
         t3 = self.clock()
         timings["pose"] = t3 - t2
         cam_to_world = world_from_camera(ground, pose.pose)
-        features = extract_features(points, valid, ground, cam_to_world, cfg, self.rng)
-        annotate_vertical_extent(features.vertical, cam_to_world, frame.camera)
+        features = extract_features(
+            points, valid, ground, cam_to_world, frame.camera, cfg.features, self.rng
+        )
         k = cfg.freespace.point_stride
         world_pts = transform_points(cam_to_world, points[::k, ::k][valid[::k, ::k]])
         heading = pose.pose.theta

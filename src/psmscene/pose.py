@@ -13,10 +13,10 @@ non-ground points. ``pose_t = pose_{t-1} * delta_t``.
 Fall-backs, in order: KLT keeps too few tracks (a fast turn) -> ORB descriptors are matched
 instead; still too few inliers, or a fit faster than the robot can move -> constant motion
 (paper footnote 2; damped from the second predicted frame in a row so a long outage does not
-run away), refined by ICP unless the tracks contradicted the 3-DoF model. ``quality`` is
-"poor" when the 3-DoF model does not explain the motion (few inliers, the best 6-DoF fit of
-the inliers tilts, large residuals, the ground normal turned) and "lost" when nothing
-measured the motion at all.
+run away), refined by ICP unless the tracks contradicted the 3-DoF model. ``quality``
+(:class:`~psmscene.frames.PoseQuality`) is POOR when the 3-DoF model does not explain the
+motion (few inliers, the best 6-DoF fit of the inliers tilts, large residuals, the ground
+normal turned) and LOST when nothing measured the motion at all.
 """
 
 from __future__ import annotations
@@ -31,16 +31,14 @@ from psmscene.config import PoseConfig
 from psmscene.frames import CameraIntrinsics, Frame, GroundPlane, PoseEstimate, PoseQuality
 from psmscene.geometry import Pose2
 from psmscene.icp import (
+    IcpResult,
     IcpSettings,
     IcpTarget,
     TrackTerms,
     build_target,
     refine_3dof,
-    source_from_target,
+    source_points,
 )
-
-GOOD, POOR, LOST = PoseQuality.GOOD, PoseQuality.POOR, PoseQuality.LOST
-
 
 # --------------------------------------------------------------------------- 2-D fitting
 
@@ -288,24 +286,9 @@ class PoseTracker:
     from the last frame that had depth.
     """
 
-    def __init__(self, cfg: PoseConfig | None = None) -> None:
-        self.cfg = cfg or PoseConfig()
-        c = self.cfg
-        self._icp = IcpSettings(
-            iterations=c.icp_iterations,
-            max_distance=c.icp_max_distance,
-            min_horizontal=c.icp_min_horizontal,
-            min_points=c.icp_min_points,
-            plane_sigma=c.icp_plane_sigma,
-            depth_sigma=c.depth_sigma,
-            depth_sigma_per_m2=c.depth_sigma_per_m2,
-            edge_ratio=c.depth_edge_ratio,
-            target_step=c.icp_target_step,
-            smooth=c.icp_smooth,
-            normal_span=c.icp_normal_span,
-            planarity=c.icp_planarity,
-            degenerate_ratio=c.icp_degenerate_ratio,
-        )
+    def __init__(self, cfg: PoseConfig) -> None:
+        self.cfg = cfg
+        self._icp = IcpSettings.from_config(cfg)
         self.reset()
 
     def reset(self) -> None:
@@ -431,12 +414,12 @@ class PoseTracker:
             # nothing to track from (no frame with depth yet, or the camera changed)
             motion = self._prediction()
             pose = self._pose.compose(motion)
-            estimate = PoseEstimate(pose, motion, predicted=True, quality=LOST)
+            estimate = PoseEstimate(pose, motion, predicted=True, quality=PoseQuality.LOST)
             self._advance(motion, pose, True)
         else:
             estimate = self._estimate(frame, ref, grey, local_from_camera, depth, target)
-            if normal_change > cfg.poor_normal_change and estimate.quality == GOOD:
-                estimate.quality = POOR
+            if normal_change > cfg.poor_normal_change and estimate.quality == PoseQuality.GOOD:
+                estimate.quality = PoseQuality.POOR
 
         if bool((grid_depth > 0).any()):
             corners = self._corners(grey, depth)
@@ -514,19 +497,19 @@ class PoseTracker:
         uv1 = np.array([k1[m.trainIdx].pt for m in matches]) * self._scale
         return uv0, uv1
 
-    def _estimate(
+    def _best_matches(
         self,
         frame: Frame,
         ref: _Reference,
         grey: np.ndarray,
         local_from_camera: np.ndarray,
         depth: np.ndarray,
-        target: IcpTarget,
-    ) -> PoseEstimate:
-        cfg = self.cfg
-        # constant-motion prediction of ref -> current (footnote 2)
-        prediction = ref.pose.inverse().compose(self._pose.compose(self._prediction()))
+    ) -> tuple[_Matches, int]:
+        """KLT matches and their fit; ORB matches instead when KLT lost the motion (II-B).
 
+        Returns the matches and the number of correspondences they came from.
+        """
+        cfg = self.cfg
         uv0, uv1 = self._tracks(ref, grey)
         correspondences = len(uv0)
         m = self._match_fit(uv0, uv1, ref, frame, depth, local_from_camera)
@@ -540,10 +523,84 @@ class PoseTracker:
             mw = self._match_fit(uv0w, uv1w, ref, frame, depth, local_from_camera)
             if mw.inliers >= cfg.min_correspondences and mw.inliers > m.inliers:
                 m, correspondences = mw, len(uv0w)
-        fit, src, dst = m.fit, m.src, m.dst
-        uv0, uv1, z0, z1, sig0, sig1 = m.uv0, m.uv1, m.z0, m.z1, m.sig0, m.sig1
-        ref_lfc = ref.target.local_from_camera
-        n_lifted = len(src)
+        return m, correspondences
+
+    def _track_terms(
+        self,
+        m: _Matches,
+        fit: RansacResult,
+        frame: Frame,
+        ref: _Reference,
+        local_from_camera: np.ndarray,
+    ) -> TrackTerms:
+        """The fit's inliers as map terms of the ICP solve, with their covariances (II-B)."""
+        cfg = self.cfg
+        inl = fit.inliers
+        return TrackTerms(
+            m.src[inl, :2],
+            m.dst[inl, :2],
+            lifted_covariance(
+                m.uv1[inl],
+                m.z1[inl],
+                frame.camera,
+                local_from_camera,
+                m.sig1[inl],
+                cfg.klt_sigma,
+                cfg.track_sigma,
+            ),
+            lifted_covariance(
+                m.uv0[inl],
+                m.z0[inl],
+                ref.camera,
+                ref.target.local_from_camera,
+                m.sig0[inl],
+                cfg.klt_sigma,
+                cfg.track_sigma,
+            ),
+        )
+
+    def _quality(
+        self,
+        m: _Matches,
+        result: IcpResult,
+        implausible: bool,
+        predicted: bool,
+        contradicted: bool,
+    ) -> PoseQuality:
+        """How far the 3-DoF model explains the motion (module doc; paper II-B)."""
+        cfg = self.cfg
+        fit = m.fit
+        icp_used = result.matches >= cfg.icp_min_points
+        if implausible:
+            return PoseQuality.POOR
+        if predicted:
+            return PoseQuality.POOR if icp_used or contradicted else PoseQuality.LOST
+        if fit is not None:
+            tilt = tilt_of_fit(m.src[fit.inliers], m.dst[fit.inliers])
+            if (
+                m.inliers < cfg.poor_inlier_fraction * max(len(m.src), 1)
+                or (math.isfinite(tilt) and tilt > cfg.poor_tilt)
+                or (math.isfinite(fit.chi) and fit.chi > cfg.poor_residual)
+                or (icp_used and result.residual > cfg.poor_icp_residual)
+            ):
+                return PoseQuality.POOR
+        return PoseQuality.GOOD
+
+    def _estimate(
+        self,
+        frame: Frame,
+        ref: _Reference,
+        grey: np.ndarray,
+        local_from_camera: np.ndarray,
+        depth: np.ndarray,
+        target: IcpTarget,
+    ) -> PoseEstimate:
+        """One tracked frame: matches, 3-DoF fit, ICP refinement, quality (paper II-B)."""
+        cfg = self.cfg
+        # constant-motion prediction of ref -> current (footnote 2)
+        prediction = ref.pose.inverse().compose(self._pose.compose(self._prediction()))
+        m, correspondences = self._best_matches(frame, ref, grey, local_from_camera, depth)
+        fit = m.fit
         inliers = m.inliers
         dt = float(frame.timestamp) - ref.timestamp
         dt = max(dt if math.isfinite(dt) else 0.0, cfg.min_frame_interval)
@@ -553,30 +610,14 @@ class PoseTracker:
 
         tracks = None
         if not predicted and fit is not None:
-            m = fit.inliers
-            tracks = TrackTerms(
-                src[m, :2],
-                dst[m, :2],
-                lifted_covariance(
-                    uv1[m],
-                    z1[m],
-                    frame.camera,
-                    local_from_camera,
-                    sig1[m],
-                    cfg.klt_sigma,
-                    cfg.track_sigma,
-                ),
-                lifted_covariance(
-                    uv0[m], z0[m], ref.camera, ref_lfc, sig0[m], cfg.klt_sigma, cfg.track_sigma
-                ),
-            )
+            tracks = self._track_terms(m, fit, frame, ref, local_from_camera)
         # Many tracks, none fitting a 3-DoF motion: the model fails (hand-held roll/pitch),
         # and ICP from a guess would only wander; keep the prediction.
-        contradicted = predicted and n_lifted >= cfg.min_correspondences
+        contradicted = predicted and len(m.src) >= cfg.min_correspondences
         if contradicted:
             source, source_depth = np.empty((0, 3)), np.empty(0)
         else:
-            source, source_depth = source_from_target(target, cfg.icp_points)
+            source, source_depth = source_points(target, cfg.icp_points)
         result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
         delta_ref = result.delta if result.refined else initial
         if not self._plausible(delta_ref, dt):
@@ -584,21 +625,7 @@ class PoseTracker:
         pose = ref.pose.compose(delta_ref)
         delta = self._pose.inverse().compose(pose)
         icp_used = result.matches >= cfg.icp_min_points
-
-        quality = GOOD
-        if implausible:
-            quality = POOR
-        elif predicted:
-            quality = POOR if icp_used or contradicted else LOST
-        elif fit is not None:
-            tilt = tilt_of_fit(src[fit.inliers], dst[fit.inliers])
-            if (
-                inliers < cfg.poor_inlier_fraction * max(n_lifted, 1)
-                or (math.isfinite(tilt) and tilt > cfg.poor_tilt)
-                or (math.isfinite(fit.chi) and fit.chi > cfg.poor_residual)
-                or (icp_used and result.residual > cfg.poor_icp_residual)
-            ):
-                quality = POOR
+        quality = self._quality(m, result, implausible, predicted, contradicted)
         self._advance(delta, pose, predicted)
         return PoseEstimate(
             pose=pose,

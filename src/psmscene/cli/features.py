@@ -95,7 +95,13 @@ def frame_features(
     valid = points[..., 2] > 0
     world_from_camera = Pose2.identity().matrix4() @ ground.local_from_camera
     feats = extract_features(
-        points, valid, ground, world_from_camera, cfg, np.random.default_rng(seed)
+        points,
+        valid,
+        ground,
+        world_from_camera,
+        frame.camera,
+        cfg.features,
+        np.random.default_rng(seed),
     )
     return frame, ground, points, feats
 

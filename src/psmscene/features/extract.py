@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from psmscene.config import Config, FeatureConfig
+from psmscene.config import FeatureConfig
 from psmscene.features.clusters import cluster_grid, full_resolution_count
 from psmscene.features.jlinkage import (
     JLinkageParams,
@@ -68,6 +68,7 @@ from psmscene.features.jlinkage import (
     fit_line_segments,
 )
 from psmscene.frames import (
+    CameraIntrinsics,
     FrameFeatures,
     GroundPlane,
     PixelKind,
@@ -76,17 +77,12 @@ from psmscene.frames import (
 )
 from psmscene.geometry import angle_difference, normalize_line
 
-__all__ = ["LineFitter", "MapSegment", "extract_features", "jlinkage_params", "merge_collinear"]
+__all__ = ["LineFitter", "MapSegment", "extract_features", "merge_collinear"]
 
 #: a replacement line fitter: (cell_xy (K, 2), weights (K,), rng, camera xy (2,)) -> LineFit
 LineFitter = Callable[[np.ndarray, np.ndarray, np.random.Generator, np.ndarray], LineFit]
 
 _MAX_DENSE_CELLS = 4_000_000  # larger map extents use np.unique instead of a dense grid
-
-
-def jlinkage_params(fc: FeatureConfig) -> JLinkageParams:
-    """The J-linkage parameters of a feature config."""
-    return JLinkageParams.from_config(fc)
 
 
 @dataclass(slots=True)
@@ -746,12 +742,221 @@ class _Timer:
         self.t = now
 
 
+@dataclass(frozen=True, slots=True)
+class _TopOfView:
+    """Where the image's top row cuts the vertical line over a map point (module doc 3)."""
+
+    rot: np.ndarray  # world_from_camera rotation
+    origin: np.ndarray  # camera centre, world frame
+    fy: float
+    cy: float
+    den: float  # image-row change per metre of height, up to the depth
+
+    @staticmethod
+    def of(world_from_camera: np.ndarray, camera: CameraIntrinsics) -> _TopOfView:
+        r = world_from_camera[:3, :3]
+        o = world_from_camera[:3, 3]
+        up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
+        den = camera.fy * up[1] + camera.cy * up[2]
+        return _TopOfView(r, o, camera.fy, camera.cy, den)
+
+    def height(self, c: np.ndarray) -> float:
+        """Height of the top of the view over map point ``c`` (inf: not cut in front).
+
+        Closed form: the image row of a world point is a ratio of linear functions of its
+        height, so row 0 is reached at one height.
+        """
+        base = self.rot.T @ (np.array([c[0], c[1], 0.0]) - self.origin)  # at height 0
+        # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
+        den = self.den
+        h = -(self.fy * base[1] + self.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
+        return h if h > 0 else math.inf
+
+
+def _plane_feature(
+    alpha: float, d: float, t0: float, t1: float, points: np.ndarray, view: _TopOfView
+) -> VerticalPlaneFeature:
+    """A finished vertical-plane feature (paper eq. 2) with its ``top`` (98th percentile of
+    its points' heights) and ``visible_top`` (the top of the view over its ends)."""
+    n = np.array([math.cos(alpha), math.sin(alpha)])
+    u = np.array([-n[1], n[0]])
+    start = d * n + t0 * u
+    end = d * n + t1 * u
+    z = points[:, 2]
+    k = int(0.98 * (len(z) - 1))
+    top = float(np.partition(z, k)[k]) if len(z) else math.nan
+    visible_top = float(min(view.height(start), view.height(end)))
+    return VerticalPlaneFeature(alpha, d, start, end, points, top, visible_top)
+
+
+def _ground_and_ceiling(
+    pts32: np.ndarray,
+    valid: np.ndarray,
+    ground: GroundPlane,
+    world_from_camera: np.ndarray,
+    fc: FeatureConfig,
+    kind: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Module doc 1-2: paints GROUND and CEILING; the pool (pixel, world point, height)."""
+    pidx, world, z = _classify(
+        pts32,
+        valid,
+        np.ascontiguousarray(ground.mask, dtype=bool),
+        np.ascontiguousarray(ground.local_from_camera[2], dtype=np.float64),
+        np.ascontiguousarray(world_from_camera[:3], dtype=np.float64),
+        float(fc.ground_band),
+        float(fc.max_height),
+        kind,
+    )
+    floor = ground.height + fc.ceiling_margin
+    if floor < fc.max_height and z.size:
+        zc = _ceiling_height(z, floor, int(ground.stride), fc)
+        if zc is not None:
+            high = z >= zc - fc.ceiling_tolerance
+            kind[pidx[high]] = PixelKind.CEILING
+            keep = ~high
+            pidx, world, z = pidx[keep], world[keep], z[keep]
+    return pidx, world, z
+
+
+def _map_cells(
+    world: np.ndarray, z: np.ndarray, fc: FeatureConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Module doc 3: the J-linkage input, (cell mean x-y (K, 2), cell weights (K,))."""
+    cells = _bin_cells(world, z, fc.min_height, fc.map_cell, _MAX_DENSE_CELLS)
+    if cells[0].size == 0:
+        cells = _map_cells_sparse(world, z, fc.min_height, fc.map_cell)
+    _, counts, mx, my, var = cells
+    extent = np.sqrt(12.0 * var)
+    weight = counts * np.minimum(1.0, extent / fc.cell_full_extent)
+    use = np.flatnonzero((counts >= fc.min_cell_points) & (extent >= fc.min_cell_extent))
+    return np.stack([mx[use], my[use]], axis=1), weight[use]
+
+
+def _assign_planes(
+    segs: list[MapSegment],
+    world: np.ndarray,
+    cam_xy: np.ndarray,
+    params: JLinkageParams,
+    margin: float,
+    view: _TopOfView,
+) -> tuple[list[VerticalPlaneFeature], np.ndarray]:
+    """Module doc 3, last part: pool points to segments (extent + ``margin``), refit,
+    filter; returns (features, segment of each pool point)."""
+    table = np.array(
+        [[math.cos(g.alpha), math.sin(g.alpha), g.d, g.t0 - margin, g.t1 + margin] for g in segs]
+    )
+    seg_of = _assign(
+        world, cam_xy[0], cam_xy[1], params.inlier_distance,
+        params.inlier_distance_per_m2, table,
+    )  # fmt: skip
+    fits = _fit_groups(world, seg_of, len(segs))
+    keep = (fits[:, 0] >= params.min_line_inliers) & (
+        fits[:, 4] - fits[:, 3] >= params.min_segment_length
+    )
+    renumber = np.full(len(segs) + 1, -1, dtype=np.int64)  # last entry: label -1
+    renumber[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
+    seg_of = renumber[seg_of]
+    order, starts = _group(seg_of, int(keep.sum()))
+    vertical: list[VerticalPlaneFeature] = []
+    for k, s in enumerate(np.flatnonzero(keep)):
+        _, a_raw, d_raw, t0, t1 = fits[s]
+        alpha, d = normalize_line(float(a_raw), float(d_raw))
+        if abs(alpha - a_raw) > 1e-9:  # direction flipped by the normalisation
+            t0, t1 = -t1, -t0
+        points = np.take(world, order[starts[k] : starts[k + 1]], axis=0)
+        vertical.append(_plane_feature(alpha, d, float(t0), float(t1), points, view))
+    return vertical, seg_of
+
+
+def _vertical_planes(
+    pts32: np.ndarray,
+    valid: np.ndarray,
+    pool: tuple[np.ndarray, np.ndarray, np.ndarray],
+    world_from_camera: np.ndarray,
+    view: _TopOfView,
+    fc: FeatureConfig,
+    rng: np.random.Generator,
+    line_fit: LineFitter | None,
+    kind: np.ndarray,
+    feature: np.ndarray,
+    timer: _Timer,
+) -> tuple[list[VerticalPlaneFeature], np.ndarray]:
+    """Module doc 3: vertical-plane features of the pool; paints VERTICAL (paper II-D)."""
+    pidx, world, z = pool
+    cam_xy = world_from_camera[:2, 3].astype(np.float64)
+    params = JLinkageParams.from_config(fc)
+    vertical: list[VerticalPlaneFeature] = []
+    seg_of = np.full(pidx.size, -1, dtype=np.int64)
+    if not pidx.size:
+        timer.lap("map")
+        return vertical, seg_of
+    cell_xy, cell_w = _map_cells(world, z, fc)
+    timer.lap("map")
+    if line_fit is None:
+        fit = fit_line_segments(cell_xy, cell_w, params, rng, origin=cam_xy)
+    else:
+        fit = line_fit(cell_xy, cell_w, rng, cam_xy)
+    timer.lap("jlinkage")
+    segs = [_segment_from_fit(s) for s in fit.segments]
+    if len(segs) > 1:
+        free_space = _FreeSpace(
+            pts32, valid, kind, world_from_camera, params.inlier_distance + fc.map_cell,
+            params.inlier_distance_per_m2, fc.max_height,
+        )  # fmt: skip
+        segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
+    timer.lap("merge")
+    if segs:
+        vertical, seg_of = _assign_planes(segs, world, cam_xy, params, fc.map_cell, view)
+        _paint(kind, feature, pidx, seg_of, int(PixelKind.VERTICAL), 0)
+    timer.lap("assign")
+    return vertical, seg_of
+
+
+def _point_sets(
+    pts32: np.ndarray,
+    pool: tuple[np.ndarray, np.ndarray, np.ndarray],
+    seg_of: np.ndarray,
+    stride: int,
+    fc: FeatureConfig,
+    kind: np.ndarray,
+    feature: np.ndarray,
+    timer: _Timer,
+) -> tuple[list[PointSetFeature], int]:
+    """Module doc 4: point-set features of what is left; paints POINT_SET / NOISE (II-D).
+
+    Returns the features and the number of clusters too small to be one.
+    """
+    pidx, world, _ = pool
+    h, w = pts32.shape[:2]
+    psets: list[PointSetFeature] = []
+    mask = _pool_mask(h, w, pidx, seg_of)
+    if not mask.any():
+        return psets, 0
+    labels, sizes = cluster_grid(pts32, mask, fc.cluster_distance, fc.cluster_connectivity)
+    timer.lap("cluster")
+    big = full_resolution_count(sizes, stride) > fc.min_point_set_points
+    noise = int(np.count_nonzero(~big))
+    n_sets = int(big.sum())
+    new_id = np.full(sizes.size, -1, dtype=np.int64)
+    new_id[big] = np.arange(n_sets)
+    lab = _pool_labels(labels.reshape(-1), pidx, seg_of, new_id, kind, feature)
+    order, starts = _group(lab, n_sets)
+    for k in range(n_sets):
+        p = np.take(world, order[starts[k] : starts[k + 1]], axis=0)
+        mean = p.mean(axis=0, dtype=np.float64)
+        psets.append(PointSetFeature(x=float(mean[0]), y=float(mean[1]), points=p))
+    timer.lap("point_sets")
+    return psets, noise
+
+
 def extract_features(
     points: np.ndarray,
     valid: np.ndarray,
     ground: GroundPlane,
     world_from_camera: np.ndarray,
-    cfg: FeatureConfig | Config,
+    camera: CameraIntrinsics,
+    fc: FeatureConfig,
     rng: np.random.Generator,
     *,
     line_fit: LineFitter | None = None,
@@ -766,18 +971,20 @@ def extract_features(
         ground: the frame's ground plane (mask on the same working grid).
         world_from_camera: 4x4 camera-to-world transform
             (:func:`psmscene.frames.world_from_camera`); features are in that world frame.
-        cfg: the feature section (or the whole Config).
+        camera: the frame's (full-resolution) intrinsics: the top of its view gives each
+            vertical-plane feature's ``visible_top``.
+        fc: the feature section of the config.
         rng: J-linkage's only source of randomness.
         line_fit: replaces J-linkage: ``line_fit(cell_xy, cell_weights, rng, origin)`` ->
             LineFit (benchmarks use it for the sequential-RANSAC baseline).
         timings: if given, seconds per sub-step are added to it (benchmarks).
 
     Returns:
-        :class:`~psmscene.frames.FrameFeatures`; every valid pixel has exactly one kind
-        (module doc), invalid pixels are INVALID; ``pixel_feature`` indexes ``vertical``
-        for VERTICAL pixels, ``point_sets`` for POINT_SET pixels, else -1.
+        :class:`~psmscene.frames.FrameFeatures`, finished: every valid pixel has exactly
+        one kind (module doc), invalid pixels are INVALID; ``pixel_feature`` indexes
+        ``vertical`` for VERTICAL pixels, ``point_sets`` for POINT_SET pixels, else -1;
+        each vertical-plane feature carries its ``top`` and ``visible_top``.
     """
-    fc = cfg.features if isinstance(cfg, Config) else cfg
     timer = _Timer(timings)
     pts = np.asarray(points)
     h, w = valid.shape
@@ -788,126 +995,17 @@ def extract_features(
         raise ValueError(f"ground mask {ground.mask.shape} does not match the grid {(h, w)}")
     kind = np.zeros(h * w, dtype=np.uint8)
     feature = np.full(h * w, -1, dtype=np.int32)
-
-    def result(vertical: list[VerticalPlaneFeature], psets: list[PointSetFeature], noise: int):
-        return FrameFeatures(
-            vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise
-        )
-
-    if not np.any(valid):
-        return result([], [], 0)
-
-    # 1-2: ground and ceiling
-    lfc = ground.local_from_camera
-    pts32 = np.ascontiguousarray(pts, dtype=np.float32)
-    valid_c = np.ascontiguousarray(valid, dtype=bool)
-    pidx, world, z = _classify(
-        pts32,
-        valid_c,
-        np.ascontiguousarray(ground.mask, dtype=bool),
-        np.ascontiguousarray(lfc[2], dtype=np.float64),
-        np.ascontiguousarray(world_from_camera[:3], dtype=np.float64),
-        float(fc.ground_band),
-        float(fc.max_height),
-        kind,
-    )
-    floor = ground.height + fc.ceiling_margin
-    if floor < fc.max_height and z.size:
-        zc = _ceiling_height(z, floor, stride, fc)
-        if zc is not None:
-            high = z >= zc - fc.ceiling_tolerance
-            kind[pidx[high]] = PixelKind.CEILING
-            keep = ~high
-            pidx, world, z = pidx[keep], world[keep], z[keep]
-    cam_xy = world_from_camera[:2, 3].astype(np.float64)
-    timer.lap("classify")
-
-    # 3: vertical planes
-    params = jlinkage_params(fc)
     vertical: list[VerticalPlaneFeature] = []
-    seg_of = np.full(pidx.size, -1, dtype=np.int64)
-    if pidx.size:
-        cells = _bin_cells(world, z, fc.min_height, fc.map_cell, _MAX_DENSE_CELLS)
-        if cells[0].size == 0:
-            cells = _map_cells_sparse(world, z, fc.min_height, fc.map_cell)
-        _, counts, mx, my, var = cells
-        extent = np.sqrt(12.0 * var)
-        weight = counts * np.minimum(1.0, extent / fc.cell_full_extent)
-        use = np.flatnonzero((counts >= fc.min_cell_points) & (extent >= fc.min_cell_extent))
-        cell_xy = np.stack([mx[use], my[use]], axis=1)
-        cell_w = weight[use]
-        timer.lap("map")
-        if line_fit is None:
-            fit = fit_line_segments(cell_xy, cell_w, params, rng, origin=cam_xy)
-        else:
-            fit = line_fit(cell_xy, cell_w, rng, cam_xy)
-        timer.lap("jlinkage")
-        segs = [_segment_from_fit(s) for s in fit.segments]
-        if len(segs) > 1:
-            free_space = _FreeSpace(
-                pts32, valid_c, kind, world_from_camera, params.inlier_distance + fc.map_cell,
-                params.inlier_distance_per_m2, fc.max_height,
-            )  # fmt: skip
-            segs = merge_collinear(segs, cell_xy, cell_w, free_space, fc)
-        timer.lap("merge")
-        if segs:
-            margin = fc.map_cell
-            table = np.array(
-                [
-                    [math.cos(g.alpha), math.sin(g.alpha), g.d, g.t0 - margin, g.t1 + margin]
-                    for g in segs
-                ]
-            )
-            seg_of = _assign(
-                world, cam_xy[0], cam_xy[1], params.inlier_distance,
-                params.inlier_distance_per_m2, table,
-            )  # fmt: skip
-            fits = _fit_groups(world, seg_of, len(segs))
-            keep = (fits[:, 0] >= params.min_line_inliers) & (
-                fits[:, 4] - fits[:, 3] >= params.min_segment_length
-            )
-            renumber = np.full(len(segs) + 1, -1, dtype=np.int64)  # last entry: label -1
-            renumber[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
-            seg_of = renumber[seg_of]
-            order, starts = _group(seg_of, int(keep.sum()))
-            for k, s in enumerate(np.flatnonzero(keep)):
-                _, a_raw, d_raw, t0, t1 = fits[s]
-                alpha, d = normalize_line(float(a_raw), float(d_raw))
-                if abs(alpha - a_raw) > 1e-9:  # direction flipped by the normalisation
-                    t0, t1 = -t1, -t0
-                n = np.array([math.cos(alpha), math.sin(alpha)])
-                u = np.array([-n[1], n[0]])
-                vertical.append(
-                    VerticalPlaneFeature(
-                        alpha=alpha,
-                        d=d,
-                        start=d * n + float(t0) * u,
-                        end=d * n + float(t1) * u,
-                        points=np.take(world, order[starts[k] : starts[k + 1]], axis=0),
-                    )
-                )
-            _paint(kind, feature, pidx, seg_of, int(PixelKind.VERTICAL), 0)
-        timer.lap("assign")
-    else:
-        timer.lap("map")
-
-    # 4: point sets
     psets: list[PointSetFeature] = []
     noise = 0
-    mask = _pool_mask(h, w, pidx, seg_of)
-    if mask.any():
-        labels, sizes = cluster_grid(pts32, mask, fc.cluster_distance, fc.cluster_connectivity)
-        timer.lap("cluster")
-        big = full_resolution_count(sizes, stride) > fc.min_point_set_points
-        noise = int(np.count_nonzero(~big))
-        n_sets = int(big.sum())
-        new_id = np.full(sizes.size, -1, dtype=np.int64)
-        new_id[big] = np.arange(n_sets)
-        lab = _pool_labels(labels.reshape(-1), pidx, seg_of, new_id, kind, feature)
-        order, starts = _group(lab, n_sets)
-        for k in range(n_sets):
-            p = np.take(world, order[starts[k] : starts[k + 1]], axis=0)
-            mean = p.mean(axis=0, dtype=np.float64)
-            psets.append(PointSetFeature(x=float(mean[0]), y=float(mean[1]), points=p))
-        timer.lap("point_sets")
-    return result(vertical, psets, noise)
+    if np.any(valid):
+        pts32 = np.ascontiguousarray(pts, dtype=np.float32)
+        valid_c = np.ascontiguousarray(valid, dtype=bool)
+        pool = _ground_and_ceiling(pts32, valid_c, ground, world_from_camera, fc, kind)
+        timer.lap("classify")
+        view = _TopOfView.of(world_from_camera, camera)
+        vertical, seg_of = _vertical_planes(
+            pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer
+        )
+        psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)
+    return FrameFeatures(vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise)

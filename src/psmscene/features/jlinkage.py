@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numba as nb
 import numpy as np
@@ -81,43 +82,83 @@ __all__ = [
 ]
 
 
+class SegmentRules(Protocol):
+    """The thresholds of the segment step (module doc steps 2 and 7) that J-linkage and the
+    sequential-RANSAC baseline share (:func:`split_segments`)."""
+
+    @property
+    def inlier_distance(self) -> float: ...
+    @property
+    def inlier_distance_per_m2(self) -> float: ...
+    @property
+    def neighbour_scale(self) -> float: ...
+    @property
+    def sample_weight_power(self) -> float: ...
+    @property
+    def min_line_inliers(self) -> int: ...
+    @property
+    def min_line_weight(self) -> float: ...
+    @property
+    def min_segment_length(self) -> float: ...
+    @property
+    def max_segment_gap(self) -> float: ...
+    @property
+    def max_rms_ratio(self) -> float: ...
+    @property
+    def end_trim_ratio(self) -> float: ...
+    @property
+    def flank_width(self) -> float: ...
+    @property
+    def max_flank_ratio(self) -> float: ...
+
+
+def segment_checks(p: SegmentRules) -> dict[str, bool]:
+    """Validity of each shared threshold (name -> ok), for the parameter classes' checks."""
+    return {
+        "inlier_distance": p.inlier_distance > 0,
+        "inlier_distance_per_m2": p.inlier_distance_per_m2 >= 0,
+        "neighbour_scale": p.neighbour_scale > 0,
+        "sample_weight_power": p.sample_weight_power >= 0,
+        "min_line_inliers": p.min_line_inliers >= 2,
+        "min_line_weight": p.min_line_weight >= 0,
+        "min_segment_length": p.min_segment_length >= 0,
+        "max_segment_gap": p.max_segment_gap > 0,
+        "flank_width": p.flank_width >= 0,
+        "max_flank_ratio": p.max_flank_ratio >= 0,
+        "max_rms_ratio": p.max_rms_ratio > 0,
+        "end_trim_ratio": 0 <= p.end_trim_ratio <= 1,
+    }
+
+
 @dataclass(frozen=True, slots=True)
 class JLinkageParams:
-    """Parameters of :func:`fit_line_segments` (metres, map-cell weights). See the module doc."""
+    """Parameters of :func:`fit_line_segments` (metres, map-cell weights). See the module doc.
 
-    inlier_distance: float = 0.04  # m: point-to-line distance of an inlier
-    inlier_distance_per_m2: float = 0.003  # m/m^2: extra tolerance per squared range (origin)
-    samples: int = 400  # number of minimal sets (point pairs), M
-    neighbour_scale: float = 0.5  # m: Gaussian scale of the locality bias
-    sample_weight_power: float = 1.0  # sampling probability ~ weight ** power (0 = uniform)
-    min_line_inliers: int = 8  # fewer points: not a line / not a segment
-    min_line_weight: float = 0.0  # less weight (e.g. point count): not a line / segment
-    min_segment_length: float = 0.3  # m
-    max_segment_gap: float = 0.25  # m: split a line's points at larger gaps
-    max_rms_ratio: float = 0.4  # segment RMS / RMS inlier distance above this: dropped (inf off)
-    end_trim_ratio: float = 0.05  # cells lighter than this x the line's median cell: no bridge
-    flank_width: float = 0.08  # m: width of the bands beside a segment in the flank test
-    max_flank_ratio: float = 0.3  # lighter flank / segment weight above this: dropped (inf off)
-    link_radius: float = 0.1  # m: clusters merge only across points this close (inf: paper)
-    merge_rms_ratio: float = 0.5  # step 4: merge while union RMS <= ratio * inlier d. (0 off)
-    merge_min_points: int = 3  # step 4: clusters with fewer points take no part
-    reassign: bool = True  # step 6: heaviest-first reassignment and refit
+    No defaults of its own: the values live in :class:`psmscene.config.FeatureConfig`, and
+    :meth:`from_config` is the one place that builds them (paper II-D).
+    """
+
+    inlier_distance: float  # m: point-to-line distance of an inlier
+    inlier_distance_per_m2: float  # m/m^2: extra tolerance per squared range (origin)
+    samples: int  # number of minimal sets (point pairs), M
+    neighbour_scale: float  # m: Gaussian scale of the locality bias
+    sample_weight_power: float  # sampling probability ~ weight ** power (0 = uniform)
+    min_line_inliers: int  # fewer points: not a line / not a segment
+    min_line_weight: float  # less weight (e.g. point count): not a line / segment
+    min_segment_length: float  # m
+    max_segment_gap: float  # m: split a line's points at larger gaps
+    max_rms_ratio: float  # segment RMS / RMS inlier distance above this: dropped (inf off)
+    end_trim_ratio: float  # cells lighter than this x the line's median cell: no bridge
+    flank_width: float  # m: width of the bands beside a segment in the flank test
+    max_flank_ratio: float  # lighter flank / segment weight above this: dropped (inf off)
+    link_radius: float  # m: clusters merge only across points this close (inf: paper)
+    merge_rms_ratio: float  # step 4: merge while union RMS <= ratio * inlier d. (0 off)
+    merge_min_points: int  # step 4: clusters with fewer points take no part
+    reassign: bool  # step 6: heaviest-first reassignment and refit
 
     def __post_init__(self) -> None:
-        checks = {
-            "inlier_distance": self.inlier_distance > 0,
-            "inlier_distance_per_m2": self.inlier_distance_per_m2 >= 0,
+        checks = segment_checks(self) | {
             "samples": self.samples >= 0,
-            "neighbour_scale": self.neighbour_scale > 0,
-            "sample_weight_power": self.sample_weight_power >= 0,
-            "min_line_inliers": self.min_line_inliers >= 2,
-            "min_line_weight": self.min_line_weight >= 0,
-            "min_segment_length": self.min_segment_length >= 0,
-            "max_segment_gap": self.max_segment_gap > 0,
-            "flank_width": self.flank_width >= 0,
-            "max_flank_ratio": self.max_flank_ratio >= 0,
-            "max_rms_ratio": self.max_rms_ratio > 0,
-            "end_trim_ratio": 0 <= self.end_trim_ratio <= 1,
             "link_radius": self.link_radius > 0,
             "merge_rms_ratio": self.merge_rms_ratio >= 0,
             "merge_min_points": self.merge_min_points >= 2,
@@ -1055,31 +1096,22 @@ def _weighted_median(values: np.ndarray, groups: np.ndarray, n: int) -> np.ndarr
     return out
 
 
-def split_segments(
+def _gap_runs(
     pts: np.ndarray,
     w: np.ndarray,
-    thr: np.ndarray,
     labels: np.ndarray,
     alpha: np.ndarray,
-    d: np.ndarray,
-    *,
-    min_inliers: int,
-    min_weight: float,
-    min_length: float,
     max_gap: float,
-    flank_width: float,
-    max_flank_ratio: float,
-    max_rms_ratio: float,
     end_trim_ratio: float,
-) -> LineFit:
-    """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Step 7, first half: each line's points split into runs at gaps (module doc).
 
-    ``labels`` (N,) assigns points to the lines (alpha, d) (or -1).
+    Returns (members, seg_of, brk): the points in runs, sorted by line and along it, the run
+    of each, and where a run starts; None when no point is in a run.
     """
-    n = pts.shape[0]
     members = np.flatnonzero(labels >= 0)
     if members.size == 0:
-        return LineFit.empty(n)
+        return None
     lab = labels[members]
     t = -pts[members, 0] * np.sin(alpha[lab]) + pts[members, 1] * np.cos(alpha[lab])
     order = np.lexsort((t, lab))
@@ -1089,7 +1121,7 @@ def split_segments(
     solid = w[members] >= end_trim_ratio * _weighted_median(w[members], lab, alpha.size)[lab]
     sidx = np.flatnonzero(solid)
     if sidx.size == 0:
-        return LineFit.empty(n)
+        return None
     brk = np.ones(sidx.size, dtype=bool)
     brk[1:] = (lab[sidx[1:]] != lab[sidx[:-1]]) | (np.diff(t[sidx]) > max_gap)
     run = np.cumsum(brk) - 1
@@ -1098,35 +1130,24 @@ def split_segments(
     nxt = np.searchsorted(sidx, pos, side="left")
     inside = (prev >= 0) & (nxt < sidx.size)
     inside[inside] = run[prev[inside]] == run[nxt[inside]]
-    members, lab, t = members[inside], lab[inside], t[inside]
+    members = members[inside]
     seg_of = run[prev[inside]]
     brk = np.ones(members.size, dtype=bool)
     brk[1:] = seg_of[1:] != seg_of[:-1]
-    n_seg = int(seg_of[-1]) + 1
-    seg_labels = np.full(n, -1, dtype=np.int64)
-    seg_labels[members] = seg_of
-    s_alpha, s_d, s_weight, s_count, s_rms = fit_lines(pts, w, seg_labels, n_seg)
-    # extent along each segment's own line
-    ts = -pts[members, 0] * np.sin(s_alpha[seg_of]) + pts[members, 1] * np.cos(s_alpha[seg_of])
-    starts = np.flatnonzero(brk)
-    tmin = np.minimum.reduceat(ts, starts)
-    tmax = np.maximum.reduceat(ts, starts)
-    length = tmax - tmin
-    keep = (s_count >= min_inliers) & (s_weight >= min_weight) & (length >= min_length)
-    keep &= s_weight > 0
-    if math.isfinite(max_rms_ratio):
-        thr2 = np.bincount(seg_of, w[members] * thr[members] ** 2, minlength=n_seg)
-        keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
-    if flank_width > 0 and np.any(keep):
-        ks = np.flatnonzero(keep)
-        flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], flank_width)
-        keep[ks] = flank <= max_flank_ratio * s_weight[ks]
-    kept = np.flatnonzero(keep)
-    kept = kept[np.lexsort((kept, -s_weight[kept]))]  # heaviest first, stable
-    new_index = np.full(n_seg, -1, dtype=np.int64)
-    new_index[kept] = np.arange(kept.size)
-    out_labels = np.full(n, -1, dtype=np.int64)
-    out_labels[members] = new_index[seg_of]
+    return members, seg_of, brk
+
+
+def _segment_list(
+    kept: np.ndarray,
+    s_alpha: np.ndarray,
+    s_d: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    s_weight: np.ndarray,
+    s_rms: np.ndarray,
+    out_labels: np.ndarray,
+) -> list[LineSegment2D]:
+    """Step 7, last part: the kept runs (in order) as normalised segments."""
     by_segment = np.argsort(out_labels, kind="stable")  # ascending point index per segment
     bounds = np.searchsorted(out_labels[by_segment], np.arange(kept.size + 1))
     segments: list[LineSegment2D] = []
@@ -1151,6 +1172,56 @@ def split_segments(
                 rms=float(s_rms[s]),
             )
         )
+    return segments
+
+
+def split_segments(
+    pts: np.ndarray,
+    w: np.ndarray,
+    thr: np.ndarray,
+    labels: np.ndarray,
+    alpha: np.ndarray,
+    d: np.ndarray,
+    rules: SegmentRules,
+) -> LineFit:
+    """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
+
+    ``labels`` (N,) assigns points to the lines (alpha, d) (or -1); ``rules`` gives the
+    gap, count, weight, length, RMS and flank thresholds (paper II-D).
+    """
+    n = pts.shape[0]
+    runs = _gap_runs(pts, w, labels, alpha, rules.max_segment_gap, rules.end_trim_ratio)
+    if runs is None:
+        return LineFit.empty(n)
+    members, seg_of, brk = runs
+    n_seg = int(seg_of[-1]) + 1
+    seg_labels = np.full(n, -1, dtype=np.int64)
+    seg_labels[members] = seg_of
+    s_alpha, s_d, s_weight, s_count, s_rms = fit_lines(pts, w, seg_labels, n_seg)
+    # extent along each segment's own line
+    ts = -pts[members, 0] * np.sin(s_alpha[seg_of]) + pts[members, 1] * np.cos(s_alpha[seg_of])
+    starts = np.flatnonzero(brk)
+    tmin = np.minimum.reduceat(ts, starts)
+    tmax = np.maximum.reduceat(ts, starts)
+    length = tmax - tmin
+    keep = (s_count >= rules.min_line_inliers) & (s_weight >= rules.min_line_weight)
+    keep &= length >= rules.min_segment_length
+    keep &= s_weight > 0
+    max_rms_ratio = rules.max_rms_ratio
+    if math.isfinite(max_rms_ratio):
+        thr2 = np.bincount(seg_of, w[members] * thr[members] ** 2, minlength=n_seg)
+        keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
+    if rules.flank_width > 0 and np.any(keep):
+        ks = np.flatnonzero(keep)
+        flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], rules.flank_width)
+        keep[ks] = flank <= rules.max_flank_ratio * s_weight[ks]
+    kept = np.flatnonzero(keep)
+    kept = kept[np.lexsort((kept, -s_weight[kept]))]  # heaviest first, stable
+    new_index = np.full(n_seg, -1, dtype=np.int64)
+    new_index[kept] = np.arange(kept.size)
+    out_labels = np.full(n, -1, dtype=np.int64)
+    out_labels[members] = new_index[seg_of]
+    segments = _segment_list(kept, s_alpha, s_d, tmin, tmax, s_weight, s_rms, out_labels)
     return LineFit(segments, out_labels)
 
 
@@ -1233,22 +1304,7 @@ def fit_line_segments(
     if params.reassign:
         labels = _reassign(pts, w, thr, labels, alpha, d, params.max_segment_gap)
         alpha, d, _, _, _ = fit_lines(pts, w, labels, n_lines)
-    return split_segments(
-        pts,
-        w,
-        thr,
-        labels,
-        alpha,
-        d,
-        min_inliers=params.min_line_inliers,
-        min_weight=params.min_line_weight,
-        min_length=params.min_segment_length,
-        max_gap=params.max_segment_gap,
-        flank_width=params.flank_width,
-        max_flank_ratio=params.max_flank_ratio,
-        max_rms_ratio=params.max_rms_ratio,
-        end_trim_ratio=params.end_trim_ratio,
-    )
+    return split_segments(pts, w, thr, labels, alpha, d, params)
 
 
 def _merge_clusters(

@@ -30,6 +30,7 @@ from psmscene.features.jlinkage import (
     fit_lines,
     point_thresholds,
     sample_pairs,
+    segment_checks,
     split_segments,
 )
 
@@ -39,47 +40,39 @@ __all__ = ["RansacLineParams", "fit_line_segments_ransac"]
 @dataclass(frozen=True, slots=True)
 class RansacLineParams:
     """Parameters of :func:`fit_line_segments_ransac`; shared ones mean what they do in
-    :class:`~psmscene.features.jlinkage.JLinkageParams`."""
+    :class:`~psmscene.features.jlinkage.JLinkageParams`.
 
-    inlier_distance: float = 0.04  # m
-    inlier_distance_per_m2: float = 0.003  # m/m^2 (with an origin)
-    iterations: int = 200  # hypotheses per round (per line found)
-    max_lines: int = 20  # hard cap on rounds
-    neighbour_scale: float = 0.5  # m: locality bias of the pair sampler
-    sample_weight_power: float = 1.0
-    min_line_inliers: int = 8  # stopping threshold: best line has fewer inliers -> stop
-    min_line_weight: float = 0.0  # stopping threshold on the inlier weight
-    min_segment_length: float = 0.3  # m
-    max_segment_gap: float = 0.25  # m
-    max_rms_ratio: float = 0.4
-    end_trim_ratio: float = 0.05
-    flank_width: float = 0.08  # m
-    max_flank_ratio: float = 0.3
+    No defaults of its own: :meth:`from_config` builds it from the FeatureConfig section
+    (the same thresholds as J-linkage, paper II-D).
+    """
+
+    inlier_distance: float  # m
+    inlier_distance_per_m2: float  # m/m^2 (with an origin)
+    iterations: int  # hypotheses per round (per line found)
+    max_lines: int  # hard cap on rounds
+    neighbour_scale: float  # m: locality bias of the pair sampler
+    sample_weight_power: float
+    min_line_inliers: int  # stopping threshold: best line has fewer inliers -> stop
+    min_line_weight: float  # stopping threshold on the inlier weight
+    min_segment_length: float  # m
+    max_segment_gap: float  # m
+    max_rms_ratio: float
+    end_trim_ratio: float
+    flank_width: float  # m
+    max_flank_ratio: float
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or self.max_lines < 0:
-            raise ValueError("RansacLineParams: invalid iterations or max_lines")
-        JLinkageParams(**self._shared())  # the shared fields are checked there
-
-    def _shared(self) -> dict[str, float | int]:
-        return {
-            "inlier_distance": self.inlier_distance,
-            "inlier_distance_per_m2": self.inlier_distance_per_m2,
-            "neighbour_scale": self.neighbour_scale,
-            "sample_weight_power": self.sample_weight_power,
-            "min_line_inliers": self.min_line_inliers,
-            "min_line_weight": self.min_line_weight,
-            "min_segment_length": self.min_segment_length,
-            "max_segment_gap": self.max_segment_gap,
-            "flank_width": self.flank_width,
-            "max_flank_ratio": self.max_flank_ratio,
-            "max_rms_ratio": self.max_rms_ratio,
-            "end_trim_ratio": self.end_trim_ratio,
+        checks = segment_checks(self) | {
+            "iterations": self.iterations >= 0,
+            "max_lines": self.max_lines >= 0,
         }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"RansacLineParams: invalid {', '.join(bad)}")
 
     @staticmethod
     def from_config(features: FeatureConfig) -> RansacLineParams:
-        """The baseline with the thresholds of a FeatureConfig section."""
+        """The baseline with the thresholds of a FeatureConfig section (the one place)."""
         return RansacLineParams.from_jlinkage(
             JLinkageParams.from_config(features),
             iterations=features.line_ransac_iterations,
@@ -87,9 +80,7 @@ class RansacLineParams:
         )
 
     @staticmethod
-    def from_jlinkage(
-        params: JLinkageParams, iterations: int = 200, max_lines: int = 20
-    ) -> RansacLineParams:
+    def from_jlinkage(params: JLinkageParams, iterations: int, max_lines: int) -> RansacLineParams:
         """The baseline with the same thresholds as a J-linkage setting."""
         return RansacLineParams(
             inlier_distance=params.inlier_distance,
@@ -198,19 +189,4 @@ def fit_line_segments_ransac(
         ds.append(d)
     if not alphas:
         return LineFit.empty(n)
-    return split_segments(
-        pts,
-        w,
-        thr,
-        labels,
-        np.array(alphas),
-        np.array(ds),
-        min_inliers=params.min_line_inliers,
-        min_weight=params.min_line_weight,
-        min_length=params.min_segment_length,
-        max_gap=params.max_segment_gap,
-        flank_width=params.flank_width,
-        max_flank_ratio=params.max_flank_ratio,
-        max_rms_ratio=params.max_rms_ratio,
-        end_trim_ratio=params.end_trim_ratio,
-    )
+    return split_segments(pts, w, thr, labels, np.array(alphas), np.array(ds), params)
