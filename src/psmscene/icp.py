@@ -107,7 +107,35 @@ class IcpResult:
 
 
 @njit(cache=True)
-def _target_kernel(pts, use, k, span, edge_ratio, planarity, min_horizontal, rot, trans):  # type: ignore[no-untyped-def]
+def _halves(smooth, i, j, di, dj):  # type: ignore[no-untyped-def]
+    """The two halves (a, b) of the central difference at (i, j) along (di, dj):
+    a = p - p[-], b = p[+] - p, as six components."""
+    x = smooth[i, j, 0]
+    y = smooth[i, j, 1]
+    z = smooth[i, j, 2]
+    return (
+        x - smooth[i - di, j - dj, 0],
+        y - smooth[i - di, j - dj, 1],
+        z - smooth[i - di, j - dj, 2],
+        smooth[i + di, j + dj, 0] - x,
+        smooth[i + di, j + dj, 1] - y,
+        smooth[i + di, j + dj, 2] - z,
+    )
+
+
+@njit(cache=True)
+def _bends(ax, ay, az, bx, by, bz, p2):  # type: ignore[no-untyped-def]
+    """True when the halves a, b of a difference bend: |a x b|^2 > p2 |a|^2 |b|^2."""
+    qx = ay * bz - az * by
+    qy = az * bx - ax * bz
+    qz = ax * by - ay * bx
+    na = (ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz)
+    return qx * qx + qy * qy + qz * qz > p2 * na
+
+
+@njit(cache=True)
+def _smooth_box(pts, use, k, edge_ratio):  # type: ignore[no-untyped-def]
+    """Means of the k x k boxes of usable cells without a depth jump: (smooth, full)."""
     h, w = use.shape
     half = k // 2
     smooth = np.zeros((h, w, 3), np.float32)
@@ -142,6 +170,13 @@ def _target_kernel(pts, use, k, span, edge_ratio, planarity, min_horizontal, rot
             smooth[i, j, 1] = sy * inv
             smooth[i, j, 2] = sz * inv
             full[i, j] = True
+    return smooth, full
+
+
+@njit(cache=True)
+def _target_kernel(pts, use, k, span, edge_ratio, planarity, min_horizontal, rot, trans):  # type: ignore[no-untyped-def]
+    h, w = use.shape
+    smooth, full = _smooth_box(pts, use, k, edge_ratio)
     local = np.zeros((h, w, 3), np.float32)
     normals = np.zeros((h, w, 3), np.float32)
     ok = np.zeros((h, w), np.bool_)
@@ -162,31 +197,12 @@ def _target_kernel(pts, use, k, span, edge_ratio, planarity, min_horizontal, rot
             ):
                 continue
             # the two halves of the horizontal (a, b) and vertical (c, d) differences
-            ax = x - smooth[i, j - span, 0]
-            ay = y - smooth[i, j - span, 1]
-            az = z - smooth[i, j - span, 2]
-            bx = smooth[i, j + span, 0] - x
-            by = smooth[i, j + span, 1] - y
-            bz = smooth[i, j + span, 2] - z
-            cx = x - smooth[i - span, j, 0]
-            cy = y - smooth[i - span, j, 1]
-            cz = z - smooth[i - span, j, 2]
-            dx = smooth[i + span, j, 0] - x
-            dy = smooth[i + span, j, 1] - y
-            dz = smooth[i + span, j, 2] - z
-            if planarity > 0:
-                qx = ay * bz - az * by
-                qy = az * bx - ax * bz
-                qz = ax * by - ay * bx
-                na = (ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz)
-                if qx * qx + qy * qy + qz * qz > p2 * na:
-                    continue
-                qx = cy * dz - cz * dy
-                qy = cz * dx - cx * dz
-                qz = cx * dy - cy * dx
-                nc = (cx * cx + cy * cy + cz * cz) * (dx * dx + dy * dy + dz * dz)
-                if qx * qx + qy * qy + qz * qz > p2 * nc:
-                    continue
+            ax, ay, az, bx, by, bz = _halves(smooth, i, j, 0, span)
+            cx, cy, cz, dx, dy, dz = _halves(smooth, i, j, span, 0)
+            if planarity > 0 and (
+                _bends(ax, ay, az, bx, by, bz, p2) or _bends(cx, cy, cz, dx, dy, dz, p2)
+            ):
+                continue
             hx = ax + bx
             hy = ay + by
             hz = az + bz
@@ -384,6 +400,62 @@ def _track_kernel(src, dst, cov_s, cov_d, dx, dy, th):  # type: ignore[no-untype
     return hess, grad
 
 
+def _icp_terms(
+    src: np.ndarray,
+    src_var: np.ndarray,
+    delta: Pose2,
+    target: IcpTarget,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    settings: IcpSettings,
+    smooth2: float,
+) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Point-to-plane normal equations at ``delta``: (hessian, gradient, matches, sum r^2)."""
+    cam = target.grid_camera
+    hess, grad, n_match, r2 = _icp_kernel(
+        src,
+        src_var,
+        delta.x,
+        delta.y,
+        delta.theta,
+        target.points,
+        target.normals,
+        target.ok,
+        target.depth,
+        cam.fx,
+        cam.fy,
+        cam.cx,
+        cam.cy,
+        rot,
+        trans,
+        settings.max_distance**2,
+        settings.plane_sigma**2,
+        settings.depth_sigma,
+        settings.depth_sigma_per_m2,
+        smooth2,
+    )
+    return hess, grad, int(n_match), r2
+
+
+def _track_arrays(tracks: TrackTerms | None) -> tuple[np.ndarray, ...] | None:
+    """The KLT terms as contiguous float64 arrays for :func:`_track_kernel` (None: none)."""
+    if tracks is None or len(tracks.source) == 0:
+        return None
+    return tuple(
+        np.ascontiguousarray(a, dtype=np.float64)
+        for a in (tracks.source, tracks.target, tracks.source_cov, tracks.target_cov)
+    )
+
+
+def _constrained_step(hess: np.ndarray, grad: np.ndarray, degenerate_ratio: float) -> np.ndarray:
+    """Gauss-Newton step; directions weaker than ``degenerate_ratio`` of the strongest
+    eigenvalue are not updated (they keep the initial estimate)."""
+    evals, evecs = np.linalg.eigh(hess)
+    strong = evals > degenerate_ratio * max(float(evals[-1]), 1e-300)
+    coeff = (evecs.T @ -grad) / np.where(strong, evals, 1.0)
+    return evecs @ np.where(strong, coeff, 0.0)
+
+
 def refine_3dof(
     source: np.ndarray,
     source_depth: np.ndarray,
@@ -398,79 +470,47 @@ def refine_3dof(
     :func:`source_points`) with their camera depths ``source_depth``; ``tracks`` the
     KLT inliers that must also agree. The Jacobian is taken at the target point, whose noise
     is independent of the source point's: taking it at the noisy moved point would correlate
-    it with the residual and bias the rotation (errors in variables).
+    it with the residual and bias the rotation (errors in variables). Paper II-B.
     """
     src = np.ascontiguousarray(np.asarray(source, dtype=np.float64).reshape(-1, 3))
     smooth2 = float(max(settings.smooth, 1) ** 2)
     sd = settings.depth_sigma + settings.depth_sigma_per_m2 * np.asarray(source_depth) ** 2
     src_var = np.ascontiguousarray(sd * sd / smooth2, dtype=np.float64)
-    have_tracks = tracks is not None and len(tracks.source) > 0
-    have_icp = target is not None and len(src) > 0 and bool(target.ok.any())
+    track = _track_arrays(tracks)
+    icp = target if target is not None and len(src) > 0 and bool(target.ok.any()) else None
+    if icp is not None:
+        rot = np.ascontiguousarray(icp.local_from_camera[:3, :3], dtype=np.float64)
+        trans = np.ascontiguousarray(icp.local_from_camera[:3, 3], dtype=np.float64)
     delta = initial
     residual = math.nan
     matches = 0
     done = 0
     refined = False
-    if have_icp:
-        assert target is not None
-        rot = np.ascontiguousarray(target.local_from_camera[:3, :3], dtype=np.float64)
-        trans = np.ascontiguousarray(target.local_from_camera[:3, 3], dtype=np.float64)
-        cam = target.grid_camera
-    if have_tracks:
-        assert tracks is not None
-        t_src = np.ascontiguousarray(tracks.source, dtype=np.float64)
-        t_dst = np.ascontiguousarray(tracks.target, dtype=np.float64)
-        t_cs = np.ascontiguousarray(tracks.source_cov, dtype=np.float64)
-        t_cd = np.ascontiguousarray(tracks.target_cov, dtype=np.float64)
     for it in range(max(settings.iterations, 0)):
         hess = np.zeros((3, 3))
         grad = np.zeros(3)
         icp_ok = False
-        if have_icp:
-            assert target is not None
-            h_i, g_i, n_match, r2 = _icp_kernel(
-                src,
-                src_var,
-                delta.x,
-                delta.y,
-                delta.theta,
-                target.points,
-                target.normals,
-                target.ok,
-                target.depth,
-                cam.fx,
-                cam.fy,
-                cam.cx,
-                cam.cy,
-                rot,
-                trans,
-                settings.max_distance**2,
-                settings.plane_sigma**2,
-                settings.depth_sigma,
-                settings.depth_sigma_per_m2,
-                smooth2,
+        if icp is not None:
+            h_i, g_i, matches, r2 = _icp_terms(
+                src, src_var, delta, icp, rot, trans, settings, smooth2
             )
-            matches = int(n_match)
             if matches >= settings.min_points:
                 icp_ok = True
                 residual = math.sqrt(r2 / matches)
                 hess += h_i
                 grad += g_i
-        if have_tracks:
-            h_t, g_t = _track_kernel(t_src, t_dst, t_cs, t_cd, delta.x, delta.y, delta.theta)
+        if track is not None:
+            h_t, g_t = _track_kernel(*track, delta.x, delta.y, delta.theta)
             hess += h_t
             grad += g_t
-        if not icp_ok and not have_tracks:
+        if not icp_ok and track is None:
             break
-        evals, evecs = np.linalg.eigh(hess)
-        strong = evals > settings.degenerate_ratio * max(float(evals[-1]), 1e-300)
-        coeff = (evecs.T @ -grad) / np.where(strong, evals, 1.0)
-        step = evecs @ np.where(strong, coeff, 0.0)
+        step = _constrained_step(hess, grad, settings.degenerate_ratio)
         delta = Pose2(float(step[0]), float(step[1]), float(step[2])).compose(delta)
         refined = True
         done = it + 1
         if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-6:
             break
-    if not (have_icp and matches >= settings.min_points):
+    if not (icp is not None and matches >= settings.min_points):
         residual = math.nan
     return IcpResult(delta, residual, matches, done, refined)

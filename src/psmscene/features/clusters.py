@@ -22,19 +22,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from psmscene.features.unionfind import find_root
+
 __all__ = ["cluster_grid", "full_resolution_count"]
-
-
-@nb.njit(cache=True)
-def _find(parent: np.ndarray, i: int) -> int:
-    root = i
-    while parent[root] != root:
-        root = parent[root]
-    while parent[i] != root:  # path compression
-        nxt = parent[i]
-        parent[i] = root
-        i = nxt
-    return root
 
 
 @nb.njit(cache=True)
@@ -51,7 +41,7 @@ def _link(parent: np.ndarray, cur: int, j: int) -> int:
     pj = parent[j]
     if pj == cur:  # the common case: j already points at the current root
         return cur
-    rj = pj if parent[pj] == pj else _find(parent, pj)
+    rj = pj if parent[pj] == pj else find_root(parent, pj)
     if cur < 0 or rj == cur:
         return rj
     if rj < cur:  # the smaller index is the root: labels follow raster order

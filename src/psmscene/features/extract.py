@@ -141,6 +141,40 @@ def _gap_bin(
 
 
 @nb.njit(cache=True)
+def _view_top(
+    wfc: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    nx: float,
+    ny: float,
+    d_rel: float,
+    tc: float,
+    g0: float,
+    scale: float,
+    bins: int,
+) -> np.ndarray:
+    """Per bin of a gap, the tangent of the elevation of the top of the view (-inf: none),
+    from the rays of the image's top row and side columns (see :func:`_gap_evidence`)."""
+    h, w = ry.size, rx.size
+    view_top = np.full(bins, -np.inf)
+    for e in range(w + 2 * h):
+        if e < w:
+            r, c = 0, e
+        elif e < w + h:
+            r, c = e - w, 0
+        else:
+            r, c = e - w - h, w - 1
+        x, y = rx[c], ry[r]
+        vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2]
+        vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2]
+        vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2]
+        k, _ = _gap_bin(vx, vy, nx, ny, d_rel, tc, g0, scale)
+        if 0 <= k < bins:
+            view_top[k] = max(view_top[k], vz / math.sqrt(vx * vx + vy * vy))
+    return view_top
+
+
+@nb.njit(cache=True)
 def _gap_evidence(
     points: np.ndarray,
     valid: np.ndarray,
@@ -171,27 +205,12 @@ def _gap_evidence(
     on = np.zeros(bins, dtype=np.bool_)
     front = np.zeros(bins, dtype=np.bool_)
     occ_top = np.full(bins, -np.inf)
-    view_top = np.full(bins, -np.inf)
     nx, ny = line[0], line[1]
     cx, cy = wfc[0, 3], wfc[1, 3]
     d_rel = line[2] - (nx * cx + ny * cy)
     tc = cy * nx - cx * ny  # the camera's along-line coordinate
     scale = bins / (g1 - g0)
-    # top of the view: the top row and the side columns of the image
-    for e in range(w + 2 * h):
-        if e < w:
-            r, c = 0, e
-        elif e < w + h:
-            r, c = e - w, 0
-        else:
-            r, c = e - w - h, w - 1
-        x, y = rx[c], ry[r]
-        vx = wfc[0, 0] * x + wfc[0, 1] * y + wfc[0, 2]
-        vy = wfc[1, 0] * x + wfc[1, 1] * y + wfc[1, 2]
-        vz = wfc[2, 0] * x + wfc[2, 1] * y + wfc[2, 2]
-        k, _ = _gap_bin(vx, vy, nx, ny, d_rel, tc, g0, scale)
-        if 0 <= k < bins:
-            view_top[k] = max(view_top[k], vz / math.sqrt(vx * vx + vy * vy))
+    view_top = _view_top(wfc, rx, ry, nx, ny, d_rel, tc, g0, scale, bins)
     for r in range(h):
         for c in range(c0, c1):
             if not valid[r, c]:

@@ -72,6 +72,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from psmscene.config import FeatureConfig
+from psmscene.features.unionfind import find_root
 from psmscene.geometry import normalize_line
 
 __all__ = [
@@ -434,6 +435,58 @@ def _jaccard(bits: np.ndarray, counts: np.ndarray, a: int, b: int) -> float:
 
 
 @nb.njit(cache=True)
+def _row_counts(bits: np.ndarray) -> np.ndarray:
+    """Size of each row's preference set (set bits per row)."""
+    k = bits.shape[0]
+    counts = np.zeros(k, dtype=np.int64)
+    for r in range(k):
+        c = 0
+        for w in range(bits.shape[1]):
+            c += _popcount(bits[r, w])
+        counts[r] = c
+    return counts
+
+
+@nb.njit(cache=True)
+def _nearest(dist: np.ndarray, active: np.ndarray, r: int, best: float) -> tuple[float, int]:
+    """Smallest ``dist[r, s]`` below ``best`` over active s != r, and that s (-1: none)."""
+    arg = -1
+    for s in range(dist.shape[0]):
+        if s != r and active[s] and dist[r, s] < best:
+            best = dist[r, s]
+            arg = s
+    return best, arg
+
+
+@nb.njit(cache=True)
+def _resolve_roots(parent: np.ndarray) -> None:
+    """Point every element (parent >= 0) straight at its root, in place."""
+    for r in range(parent.shape[0]):
+        if parent[r] < 0:
+            continue
+        root = r
+        while parent[root] != root:
+            root = parent[root]
+        parent[r] = root
+
+
+@nb.njit(cache=True)
+def _jaccard_matrix(bits: np.ndarray, counts: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """Jaccard distances between the active rows' preference sets (1 for inactive rows)."""
+    k = bits.shape[0]
+    dist = np.ones((k, k), dtype=np.float32)
+    for a in range(k):
+        if not active[a]:
+            continue
+        for b in range(a + 1, k):
+            if active[b]:
+                dab = _jaccard(bits, counts, a, b)
+                dist[a, b] = dab
+                dist[b, a] = dab
+    return dist
+
+
+@nb.njit(cache=True)
 def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """J-linkage clustering of K preference sets; returns each row's cluster root, -1 if empty.
 
@@ -444,40 +497,19 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """
     k = bits_in.shape[0]
     bits = bits_in.copy()
-    counts = np.zeros(k, dtype=np.int64)
-    for r in range(k):
-        c = 0
-        for w in range(bits.shape[1]):
-            c += _popcount(bits[r, w])
-        counts[r] = c
+    counts = _row_counts(bits)
     active = counts > 0
     parent = np.arange(k)
     for r in range(k):
         if not active[r]:
             parent[r] = -1
-    dist = np.ones((k, k), dtype=np.float32)
-    for a in range(k):
-        if not active[a]:
-            continue
-        for b in range(a + 1, k):
-            if active[b]:
-                dab = _jaccard(bits, counts, a, b)
-                dist[a, b] = dab
-                dist[b, a] = dab
+    dist = _jaccard_matrix(bits, counts, active)
     low = np.ones(k, dtype=np.float32)
     near = np.full(k, -1, dtype=np.int64)
     exact = np.ones(k, dtype=np.bool_)
     for r in range(k):
-        if not active[r]:
-            continue
-        best = np.float32(1.0)
-        arg = -1
-        for s in range(k):
-            if s != r and active[s] and dist[r, s] < best:
-                best = dist[r, s]
-                arg = s
-        low[r] = best
-        near[r] = arg
+        if active[r]:
+            low[r], near[r] = _nearest(dist, active, r, np.float32(1.0))
     while True:
         r = -1
         best = np.float32(1.0)
@@ -488,24 +520,12 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
         if r < 0:
             break  # every distance is 1
         if not exact[r]:
-            best = np.float32(1.0)
-            arg = -1
-            for s in range(k):
-                if s != r and active[s] and dist[r, s] < best:
-                    best = dist[r, s]
-                    arg = s
-            low[r] = best
-            near[r] = arg
+            low[r], near[r] = _nearest(dist, active, r, np.float32(1.0))
             exact[r] = True
             continue
         a = min(r, near[r])
         b = max(r, near[r])
-        # merge b into a: intersection of preference sets
-        c = 0
-        for w in range(bits.shape[1]):
-            bits[a, w] &= bits[b, w]
-            c += _popcount(bits[a, w])
-        counts[a] = c
+        _intersect(bits, counts, a, b)  # merge b into a
         active[b] = False
         parent[b] = a
         low[b] = 1.0
@@ -532,14 +552,7 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
         low[a] = best
         near[a] = arg
         exact[a] = True
-    # resolve roots
-    for r in range(k):
-        if parent[r] < 0:
-            continue
-        root = r
-        while parent[root] != root:
-            root = parent[root]
-        parent[r] = root
+    _resolve_roots(parent)
     return parent
 
 
@@ -598,18 +611,6 @@ def _radius_pairs(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
 
 
 @nb.njit(cache=True)
-def _find(parent: np.ndarray, r: int) -> int:
-    root = r
-    while parent[root] != root:
-        root = parent[root]
-    while parent[r] != root:  # path compression
-        nxt = parent[r]
-        parent[r] = root
-        r = nxt
-    return root
-
-
-@nb.njit(cache=True)
 def _rescan(
     r: int,
     bits: np.ndarray,
@@ -630,7 +631,7 @@ def _rescan(
     n_new = 0
     s0 = start[r]
     for q in range(s0, s0 + size[r]):
-        s = _find(parent, pool[q])
+        s = find_root(parent, pool[q])
         if mark[s] == stamp:
             continue
         mark[s] = stamp
@@ -680,27 +681,11 @@ def _argmin_blocks(low: np.ndarray, bmin: np.ndarray) -> int:
 
 
 @nb.njit(cache=True)
-def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
-    """J-linkage clustering restricted to the edges (ea[k], eb[k]) of a neighbourhood graph.
-
-    Clusters merge only along edges (a cluster's neighbours are the union of its members').
-    As in :func:`_agglomerate`, ``low[r]`` is a lower bound of cluster r's smallest distance,
-    exact when ``exact[r]``; the next merge is found by a linear scan of ``low``, a row that
-    is not exact is rescanned first. A merge costs O(degree). Returns each row's root, -1
-    for an empty preference set.
-    """
-    k = bits_in.shape[0]
-    nw = bits_in.shape[1]
-    bits = bits_in.copy()
-    counts = np.zeros(k, dtype=np.int64)
-    for r in range(k):
-        c = 0
-        for w in range(nw):
-            c += _popcount(bits[r, w])
-        counts[r] = c
-    empty = counts == 0
-    parent = np.arange(k)
-    # adjacency lists in a growing pool: node r owns pool[start[r]:start[r] + size[r]]
+def _adjacency(
+    ea: np.ndarray, eb: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Adjacency lists of k nodes in a pool with room to grow: (pool, start, size, top);
+    node r owns pool[start[r]:start[r] + size[r]], pool[top:] is free."""
     m = ea.shape[0]
     deg = np.zeros(k, dtype=np.int64)
     for e in range(m):
@@ -721,13 +706,19 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
         size[a] += 1
         pool[start[b] + size[b]] = a
         size[b] += 1
-    top = acc
+    return pool, start, size, acc
+
+
+@nb.njit(cache=True)
+def _edge_nearest(
+    bits: np.ndarray, counts: np.ndarray, empty: np.ndarray, ea: np.ndarray, eb: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact nearest neighbour along the edges of each node, each edge once: (low, near);
+    a non-empty node with no neighbour below 1 gets 1."""
+    k = counts.shape[0]
     low = np.full(k, np.inf)
     near = np.full(k, -1, dtype=np.int64)
-    exact = np.ones(k, dtype=np.bool_)
-    mark = np.full(k, -1, dtype=np.int64)
-    stamp = 0
-    for e in range(m):  # exact nearest neighbours: each edge once
+    for e in range(ea.shape[0]):
         a = ea[e]
         b = eb[e]
         if empty[a] or empty[b]:
@@ -742,6 +733,74 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
     for r in range(k):
         if low[r] > 1.0 and not empty[r]:
             low[r] = 1.0
+    return low, near
+
+
+@nb.njit(cache=True)
+def _intersect(bits: np.ndarray, counts: np.ndarray, a: int, b: int) -> None:
+    """Merge row b into row a: a's preference set becomes the intersection (and its count)."""
+    c = 0
+    for w in range(bits.shape[1]):
+        bits[a, w] &= bits[b, w]
+        c += _popcount(bits[a, w])
+    counts[a] = c
+
+
+@nb.njit(cache=True)
+def _union_lists(
+    a: int,
+    b: int,
+    parent: np.ndarray,
+    pool: np.ndarray,
+    start: np.ndarray,
+    size: np.ndarray,
+    mark: np.ndarray,
+    stamp: int,
+    top: int,
+) -> tuple[np.ndarray, int]:
+    """New neighbour list of a after b merged into it: the roots of both lists, without a,
+    deduplicated, appended at ``top`` (the pool grows when full). Returns (pool, top)."""
+    mark[a] = stamp
+    need = size[a] + size[b]
+    if top + need > pool.shape[0]:
+        grown = np.empty(2 * (top + need), dtype=np.int64)
+        grown[:top] = pool[:top]
+        pool = grown
+    new_start = top
+    n_new = 0
+    for src in (a, b):
+        for q in range(start[src], start[src] + size[src]):
+            s = find_root(parent, pool[q])
+            if mark[s] != stamp:
+                mark[s] = stamp
+                pool[new_start + n_new] = s
+                n_new += 1
+    start[a] = new_start
+    size[a] = n_new
+    size[b] = 0
+    return pool, new_start + n_new
+
+
+@nb.njit(cache=True)
+def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
+    """J-linkage clustering restricted to the edges (ea[k], eb[k]) of a neighbourhood graph.
+
+    Clusters merge only along edges (a cluster's neighbours are the union of its members').
+    As in :func:`_agglomerate`, ``low[r]`` is a lower bound of cluster r's smallest distance,
+    exact when ``exact[r]``; the next merge is found from block minima of ``low``, a row that
+    is not exact is rescanned first. A merge costs O(degree). Returns each row's root, -1
+    for an empty preference set.
+    """
+    k = bits_in.shape[0]
+    bits = bits_in.copy()
+    counts = _row_counts(bits)
+    empty = counts == 0
+    parent = np.arange(k)
+    pool, start, size, top = _adjacency(ea, eb, k)
+    low, near = _edge_nearest(bits, counts, empty, ea, eb)
+    exact = np.ones(k, dtype=np.bool_)
+    mark = np.full(k, -1, dtype=np.int64)
+    stamp = 0
     bmin = np.full((k + _BLOCK - 1) // _BLOCK, np.inf)
     for r in range(0, k, _BLOCK):
         _block_update(low, bmin, r)
@@ -757,39 +816,15 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
             continue
         a = min(r, near[r])
         b = max(r, near[r])
-        c = 0
-        for w in range(nw):
-            bits[a, w] &= bits[b, w]
-            c += _popcount(bits[a, w])
-        counts[a] = c
+        _intersect(bits, counts, a, b)
         parent[b] = a
         low[b] = np.inf
         _block_update(low, bmin, b)
-        # new neighbour list of a: roots of both lists, without a, deduplicated
         stamp += 1
-        mark[a] = stamp
-        need = size[a] + size[b]
-        if top + need > cap:
-            cap = 2 * (top + need)
-            grown = np.empty(cap, dtype=np.int64)
-            grown[:top] = pool[:top]
-            pool = grown
-        new_start = top
-        n_new = 0
-        for src in (a, b):
-            for q in range(start[src], start[src] + size[src]):
-                s = _find(parent, pool[q])
-                if mark[s] != stamp:
-                    mark[s] = stamp
-                    pool[new_start + n_new] = s
-                    n_new += 1
-        start[a] = new_start
-        size[a] = n_new
-        top = new_start + n_new
-        size[b] = 0
+        pool, top = _union_lists(a, b, parent, pool, start, size, mark, stamp, top)
         best = 1.0
         arg = -1
-        for q in range(new_start, new_start + n_new):
+        for q in range(start[a], start[a] + size[a]):
             s = pool[q]
             if empty[s]:
                 continue
@@ -811,7 +846,7 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
         _block_update(low, bmin, a)
     out = np.empty(k, dtype=np.int64)
     for r in range(k):
-        out[r] = -1 if empty[r] else _find(parent, r)
+        out[r] = -1 if empty[r] else find_root(parent, r)
     return out
 
 
@@ -851,10 +886,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
     near = np.full(k, -1, dtype=np.int64)
     exact = np.ones(k, dtype=np.bool_)
     for r in range(k):
-        for s in range(k):
-            if s != r and cost[r, s] < low[r]:
-                low[r] = cost[r, s]
-                near[r] = s
+        low[r], near[r] = _nearest(cost, active, r, np.inf)
     while True:
         r = -1
         best = max_cost
@@ -866,12 +898,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
         if r < 0:
             break
         if not exact[r]:
-            low[r] = np.inf
-            near[r] = -1
-            for s in range(k):
-                if s != r and active[s] and cost[r, s] < low[r]:
-                    low[r] = cost[r, s]
-                    near[r] = s
+            low[r], near[r] = _nearest(cost, active, r, np.inf)
             exact[r] = True
             continue
         a = min(r, near[r])
@@ -899,11 +926,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
             elif near[s] == a or near[s] == b:
                 exact[s] = False
         exact[a] = True
-    for r in range(k):
-        root = r
-        while parent[root] != root:
-            root = parent[root]
-        parent[r] = root
+    _resolve_roots(parent)
     return parent
 
 
