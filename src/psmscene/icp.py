@@ -134,12 +134,11 @@ def _bends(ax, ay, az, bx, by, bz, p2):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _smooth_box(pts, use, k, edge_ratio):  # type: ignore[no-untyped-def]
-    """Means of the k x k boxes of usable cells without a depth jump: (smooth, full)."""
+def _smooth_box(pts, use, k, edge_ratio, smooth, full):  # type: ignore[no-untyped-def]
+    """Means of the k x k boxes of usable cells without a depth jump, into ``smooth``
+    (where ``full``)."""
     h, w = use.shape
     half = k // 2
-    smooth = np.zeros((h, w, 3), np.float32)
-    full = np.zeros((h, w), np.bool_)
     inv = 1.0 / (k * k)
     for i in range(half, h - half):
         for j in range(half, w - half):
@@ -170,13 +169,14 @@ def _smooth_box(pts, use, k, edge_ratio):  # type: ignore[no-untyped-def]
             smooth[i, j, 1] = sy * inv
             smooth[i, j, 2] = sz * inv
             full[i, j] = True
-    return smooth, full
 
 
 @njit(cache=True)
 def _target_kernel(pts, use, k, span, edge_ratio, planarity, min_horizontal, rot, trans):  # type: ignore[no-untyped-def]
     h, w = use.shape
-    smooth, full = _smooth_box(pts, use, k, edge_ratio)
+    smooth = np.zeros((h, w, 3), np.float32)
+    full = np.zeros((h, w), np.bool_)
+    _smooth_box(pts, use, k, edge_ratio, smooth, full)
     local = np.zeros((h, w, 3), np.float32)
     normals = np.zeros((h, w, 3), np.float32)
     ok = np.zeros((h, w), np.bool_)

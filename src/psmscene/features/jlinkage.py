@@ -471,22 +471,6 @@ def _resolve_roots(parent: np.ndarray) -> None:
 
 
 @nb.njit(cache=True)
-def _jaccard_matrix(bits: np.ndarray, counts: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """Jaccard distances between the active rows' preference sets (1 for inactive rows)."""
-    k = bits.shape[0]
-    dist = np.ones((k, k), dtype=np.float32)
-    for a in range(k):
-        if not active[a]:
-            continue
-        for b in range(a + 1, k):
-            if active[b]:
-                dab = _jaccard(bits, counts, a, b)
-                dist[a, b] = dab
-                dist[b, a] = dab
-    return dist
-
-
-@nb.njit(cache=True)
 def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """J-linkage clustering of K preference sets; returns each row's cluster root, -1 if empty.
 
@@ -497,13 +481,26 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """
     k = bits_in.shape[0]
     bits = bits_in.copy()
-    counts = _row_counts(bits)
+    counts = np.zeros(k, dtype=np.int64)
+    for r in range(k):
+        c = 0
+        for w in range(bits.shape[1]):
+            c += _popcount(bits[r, w])
+        counts[r] = c
     active = counts > 0
     parent = np.arange(k)
     for r in range(k):
         if not active[r]:
             parent[r] = -1
-    dist = _jaccard_matrix(bits, counts, active)
+    dist = np.ones((k, k), dtype=np.float32)
+    for a in range(k):
+        if not active[a]:
+            continue
+        for b in range(a + 1, k):
+            if active[b]:
+                dab = _jaccard(bits, counts, a, b)
+                dist[a, b] = dab
+                dist[b, a] = dab
     low = np.ones(k, dtype=np.float32)
     near = np.full(k, -1, dtype=np.int64)
     exact = np.ones(k, dtype=np.bool_)
