@@ -38,7 +38,11 @@
    cell; a pixel near two segments (a corner) goes to the nearer line. Each feature's line
    is refitted (total least squares) on its pixels' map points; its endpoints are the
    extreme projections of those points. Features with fewer than ``min_line_inliers``
-   pixels or shorter than ``min_segment_length`` after that give their pixels back.
+   pixels or shorter than ``min_segment_length`` after that give their pixels back. Each
+   feature leaves extraction finished, with its ``top`` (98th percentile of its points'
+   heights) and ``visible_top`` (the lower of the heights at which the image's top row cuts
+   the vertical lines over its two ends): the hypothesis stage tells a low piece of
+   furniture from a wall by them (paper II-F, our prior).
 4. **POINT_SET / NOISE**: the remaining pixels are clustered on the image grid
    (:func:`psmscene.features.clusters.cluster_grid`, ``cluster_distance``). A cluster of n
    working-grid points stands for ``n * stride**2`` full-resolution pixels; when that is
@@ -103,7 +107,11 @@ class MapSegment:
 
 
 def _tls(xy: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float]:
-    """Weighted total-least-squares line (alpha, d), normalised."""
+    """Weighted total-least-squares line (alpha, d), normalised (closed form, atan2).
+
+    psm/generate.py fits its candidate lines by eigh instead; the two formulas differ in
+    the last bits on almost every input, so one cannot replace the other without changing
+    the outputs (both kept on purpose)."""
     p = np.asarray(xy, dtype=np.float64)
     ww = np.ones(len(p)) if w is None else np.asarray(w, dtype=np.float64)
     sw = float(ww.sum())
