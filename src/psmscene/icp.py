@@ -287,10 +287,7 @@ def _icp_kernel(  # type: ignore[no-untyped-def]
     tn,
     tok,
     tz,
-    fx,
-    fy,
-    cx,
-    cy,
+    intrinsics,
     rot,
     trans,
     max_d2,
@@ -301,6 +298,7 @@ def _icp_kernel(  # type: ignore[no-untyped-def]
 ):
     """Point-to-plane normal equations at the motion (dx, dy, th), projective association."""
     h, w = tok.shape
+    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     c = math.cos(th)
     s = math.sin(th)
     hess = np.zeros((3, 3))
@@ -422,10 +420,7 @@ def _icp_terms(
         target.normals,
         target.ok,
         target.depth,
-        cam.fx,
-        cam.fy,
-        cam.cx,
-        cam.cy,
+        np.array([cam.fx, cam.fy, cam.cx, cam.cy], dtype=np.float64),
         rot,
         trans,
         settings.max_distance**2,

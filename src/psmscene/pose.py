@@ -258,6 +258,17 @@ class _Reference:
 
 
 @dataclass(slots=True)
+class _Current:
+    """The frame being tracked, as the steps of :meth:`PoseTracker.track` need it."""
+
+    frame: Frame
+    grey: np.ndarray  # tracking-resolution grey image
+    depth: np.ndarray  # (H, W) float32 metres
+    local_from_camera: np.ndarray  # 4x4, from this frame's ground plane (paper II-A)
+    target: IcpTarget  # this frame's surfaces for ICP
+
+
+@dataclass(slots=True)
 class _Matches:
     """Matched pixels with depth at both ends, lifted to the two local frames, and the fit."""
 
@@ -417,7 +428,8 @@ class PoseTracker:
             estimate = PoseEstimate(pose, motion, predicted=True, quality=PoseQuality.LOST)
             self._advance(motion, pose, True)
         else:
-            estimate = self._estimate(frame, ref, grey, local_from_camera, depth, target)
+            cur = _Current(frame, grey, depth, local_from_camera, target)
+            estimate = self._estimate(cur, ref)
             if normal_change > cfg.poor_normal_change and estimate.quality == PoseQuality.GOOD:
                 estimate.quality = PoseQuality.POOR
 
@@ -451,22 +463,16 @@ class PoseTracker:
         )
 
     def _match_fit(
-        self,
-        uv0: np.ndarray,
-        uv1: np.ndarray,
-        ref: _Reference,
-        frame: Frame,
-        depth: np.ndarray,
-        local_from_camera: np.ndarray,
+        self, uv0: np.ndarray, uv1: np.ndarray, ref: _Reference, cur: _Current
     ) -> _Matches:
         """Lift matched pixels (ref, current) to both local frames and RANSAC a 3-DoF fit."""
         cfg = self.cfg
         z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
-        z1 = sample_depth(depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        z1 = sample_depth(cur.depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
         ok = np.isfinite(z0) & np.isfinite(z1)
         uv0, uv1, z0, z1 = uv0[ok], uv1[ok], z0[ok], z1[ok]
         dst = to_local(lift(uv0, z0, ref.camera), ref.target.local_from_camera)
-        src = to_local(lift(uv1, z1, frame.camera), local_from_camera)
+        src = to_local(lift(uv1, z1, cur.frame.camera), cur.local_from_camera)
         sig0, sig1 = self._sigma_z(z0), self._sigma_z(z1)
         fit = None
         if len(src) >= 2:
@@ -497,41 +503,29 @@ class PoseTracker:
         uv1 = np.array([k1[m.trainIdx].pt for m in matches]) * self._scale
         return uv0, uv1
 
-    def _best_matches(
-        self,
-        frame: Frame,
-        ref: _Reference,
-        grey: np.ndarray,
-        local_from_camera: np.ndarray,
-        depth: np.ndarray,
-    ) -> tuple[_Matches, int]:
+    def _best_matches(self, cur: _Current, ref: _Reference) -> tuple[_Matches, int]:
         """KLT matches and their fit; ORB matches instead when KLT lost the motion (II-B).
 
         Returns the matches and the number of correspondences they came from.
         """
         cfg = self.cfg
-        uv0, uv1 = self._tracks(ref, grey)
+        uv0, uv1 = self._tracks(ref, cur.grey)
         correspondences = len(uv0)
-        m = self._match_fit(uv0, uv1, ref, frame, depth, local_from_camera)
+        m = self._match_fit(uv0, uv1, ref, cur)
         if (
             m.inliers < cfg.min_correspondences
             and correspondences < cfg.wide_baseline_below
             and cfg.wide_baseline_features > 0
         ):
             # KLT lost the motion (too fast, or blur): match ORB descriptors instead
-            uv0w, uv1w = self._orb_matches(ref.grey, grey)
-            mw = self._match_fit(uv0w, uv1w, ref, frame, depth, local_from_camera)
+            uv0w, uv1w = self._orb_matches(ref.grey, cur.grey)
+            mw = self._match_fit(uv0w, uv1w, ref, cur)
             if mw.inliers >= cfg.min_correspondences and mw.inliers > m.inliers:
                 m, correspondences = mw, len(uv0w)
         return m, correspondences
 
     def _track_terms(
-        self,
-        m: _Matches,
-        fit: RansacResult,
-        frame: Frame,
-        ref: _Reference,
-        local_from_camera: np.ndarray,
+        self, m: _Matches, fit: RansacResult, cur: _Current, ref: _Reference
     ) -> TrackTerms:
         """The fit's inliers as map terms of the ICP solve, with their covariances (II-B)."""
         cfg = self.cfg
@@ -542,8 +536,8 @@ class PoseTracker:
             lifted_covariance(
                 m.uv1[inl],
                 m.z1[inl],
-                frame.camera,
-                local_from_camera,
+                cur.frame.camera,
+                cur.local_from_camera,
                 m.sig1[inl],
                 cfg.klt_sigma,
                 cfg.track_sigma,
@@ -586,23 +580,15 @@ class PoseTracker:
                 return PoseQuality.POOR
         return PoseQuality.GOOD
 
-    def _estimate(
-        self,
-        frame: Frame,
-        ref: _Reference,
-        grey: np.ndarray,
-        local_from_camera: np.ndarray,
-        depth: np.ndarray,
-        target: IcpTarget,
-    ) -> PoseEstimate:
+    def _estimate(self, cur: _Current, ref: _Reference) -> PoseEstimate:
         """One tracked frame: matches, 3-DoF fit, ICP refinement, quality (paper II-B)."""
         cfg = self.cfg
         # constant-motion prediction of ref -> current (footnote 2)
         prediction = ref.pose.inverse().compose(self._pose.compose(self._prediction()))
-        m, correspondences = self._best_matches(frame, ref, grey, local_from_camera, depth)
+        m, correspondences = self._best_matches(cur, ref)
         fit = m.fit
         inliers = m.inliers
-        dt = float(frame.timestamp) - ref.timestamp
+        dt = float(cur.frame.timestamp) - ref.timestamp
         dt = max(dt if math.isfinite(dt) else 0.0, cfg.min_frame_interval)
         implausible = fit is not None and not self._plausible(fit.delta, dt)
         predicted = fit is None or inliers < cfg.min_correspondences or implausible
@@ -610,14 +596,14 @@ class PoseTracker:
 
         tracks = None
         if not predicted and fit is not None:
-            tracks = self._track_terms(m, fit, frame, ref, local_from_camera)
+            tracks = self._track_terms(m, fit, cur, ref)
         # Many tracks, none fitting a 3-DoF motion: the model fails (hand-held roll/pitch),
         # and ICP from a guess would only wander; keep the prediction.
         contradicted = predicted and len(m.src) >= cfg.min_correspondences
         if contradicted:
             source, source_depth = np.empty((0, 3)), np.empty(0)
         else:
-            source, source_depth = source_points(target, cfg.icp_points)
+            source, source_depth = source_points(cur.target, cfg.icp_points)
         result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
         delta_ref = result.delta if result.refined else initial
         if not self._plausible(delta_ref, dt):
