@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from psmscene.camera import backproject
-from psmscene.config import Config, FeatureConfig
-from psmscene.features.extract import extract_features
-from psmscene.frames import CameraIntrinsics, GroundPlane, PixelKind
+from psmscene.config import FeatureConfig
+from psmscene.features.extract import _TopOfView, extract_features
+from psmscene.frames import CameraIntrinsics, GroundPlane, PixelKind, VerticalPlaneFeature
 from psmscene.geometry import Pose2, angle_difference, normalize_line, rigid_matrix
 
 CAMERA = CameraIntrinsics(640, 480, 589.0, 589.0, 319.5, 239.5, 5000.0)
@@ -185,7 +185,7 @@ def run_scene(
     pose = pose or Pose2.identity()
     wfc = pose.matrix4() @ ground.local_from_camera
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, wfc, cfg or FeatureConfig(),
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, wfc, CAMERA, cfg or FeatureConfig(),
         np.random.default_rng(seed),
     )  # fmt: skip
     return feats, ids_grid, depth
@@ -289,6 +289,20 @@ def test_small_cluster_is_noise(corner):
     assert feats.noise_clusters >= 1
 
 
+def test_features_come_with_their_height_in_view(corner):
+    # extraction returns finished features: a wall rises through the top of the view, the
+    # faces of the 0.5 m box and bin stop well below it (paper II-D; priors of II-F)
+    scene, feats, _, _ = corner
+    walls = [f for line in scene.wall_lines() for f in matches(feats, *line)]
+    assert len(walls) == 2
+    for f in feats.vertical:
+        assert math.isfinite(f.top) and math.isfinite(f.visible_top)
+        assert f.visible_top > HEIGHT
+        assert f.is_capped(0.3, 2.2) != any(f is g for g in walls)
+    for f in walls:
+        assert abs(f.top - f.visible_top) < 0.1
+
+
 def test_features_are_in_the_world_frame():
     scene = corner_scene()
     pose = Pose2(1.5, -0.7, math.radians(35.0))
@@ -341,7 +355,13 @@ def test_empty_frame_gives_no_features():
     valid = np.zeros((240, 320), dtype=bool)
     ground = GroundPlane(np.array([0.0, -1.0, 0.0]), 0.8, valid.copy(), STRIDE)
     feats = extract_features(
-        depth, valid, ground, ground.local_from_camera, Config(), np.random.default_rng(0)
+        depth,
+        valid,
+        ground,
+        ground.local_from_camera,
+        CAMERA,
+        FeatureConfig(),
+        np.random.default_rng(0),
     )
     assert feats.vertical == [] and feats.point_sets == []
     assert np.all(feats.pixel_kind == PixelKind.INVALID) and np.all(feats.pixel_feature == -1)
@@ -356,7 +376,7 @@ def test_points_missed_by_the_ground_mask_near_the_floor_are_ground():
     ground = true_ground(scene, points, ids_grid)
     ground.mask[::3] = False  # the ground stage missed every third row
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     assert np.mean(feats.pixel_kind[ids_grid == FLOOR] == PixelKind.GROUND) > 0.99
@@ -371,7 +391,7 @@ def test_high_points_are_ceiling():
     ground = true_ground(scene, points, ids_grid)
     fc = FeatureConfig()
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, fc,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA, fc,
         np.random.default_rng(0),
     )  # fmt: skip
     z = points @ ground.local_from_camera[2, :3] + scene.height
@@ -398,7 +418,7 @@ def test_low_ceiling_is_detected():
     ids_grid = ids[::STRIDE, ::STRIDE]
     ground = true_ground(scene, points, ids_grid)
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     c = ceil[::STRIDE, ::STRIDE]
@@ -428,10 +448,28 @@ def test_doorway_behind_a_low_bin_and_beyond_range_is_still_split():
     points = backproject(depth, CAMERA, STRIDE)
     ground = true_ground(scene, points, ids[::STRIDE, ::STRIDE])
     feats = extract_features(
-        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera,
+        points, depth[::STRIDE, ::STRIDE] > 0, ground, ground.local_from_camera, CAMERA,
         FeatureConfig(), np.random.default_rng(0),
     )  # fmt: skip
     found = matches(feats, *scene.wall_lines()[0])
     assert len(found) == 2
     spans = sorted(sorted([f.start[1], f.end[1]]) for f in found)
     assert spans[0][1] < -0.2 and spans[1][0] > 0.5
+
+
+CAM_TOP = CameraIntrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
+
+
+def test_vertical_extent_of_a_wall_ahead() -> None:
+    """A level camera h above the ground sees a plane d ahead up to h + d cy / fy."""
+    h, d = 0.8, 3.0
+    world_from_camera = np.eye(4)
+    world_from_camera[:3, :3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
+    world_from_camera[:3, 3] = [0.0, 0.0, h]
+    z = np.linspace(0.0, 2.0, 101, dtype=np.float32)
+    pts = np.stack([np.full_like(z, d), np.zeros_like(z), z], axis=1)
+    f = VerticalPlaneFeature(0.0, d, np.array([d, -0.5]), np.array([d, 0.5]), pts)
+    top = _TopOfView.of(world_from_camera, CAM_TOP)
+    assert min(top.height(f.start), top.height(f.end)) == pytest.approx(
+        h + d * CAM_TOP.cy / CAM_TOP.fy
+    )

@@ -6,29 +6,14 @@ import itertools
 import math
 
 import numpy as np
-import pytest
 
 from psmscene.config import Config
-from psmscene.frames import CameraIntrinsics, VerticalPlaneFeature
+from psmscene.frames import CameraIntrinsics
 from psmscene.io.sequence import open_sequence
-from psmscene.perceive import Perception, annotate_vertical_extent
+from psmscene.perceive import Perception
 from psmscene.synth.cache import cached_scene
 
 CAM = CameraIntrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
-
-
-def test_vertical_extent_of_a_wall_ahead() -> None:
-    """A level camera h above the ground sees a plane d ahead up to h + d cy / fy."""
-    h, d = 0.8, 3.0
-    world_from_camera = np.eye(4)
-    world_from_camera[:3, :3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
-    world_from_camera[:3, 3] = [0.0, 0.0, h]
-    z = np.linspace(0.0, 2.0, 101, dtype=np.float32)
-    pts = np.stack([np.full_like(z, d), np.zeros_like(z), z], axis=1)
-    f = VerticalPlaneFeature(0.0, d, np.array([d, -0.5]), np.array([d, 0.5]), pts)
-    annotate_vertical_extent([f], world_from_camera, CAM)
-    assert f.top == pytest.approx(float(np.partition(z, 98)[98]))
-    assert f.visible_top == pytest.approx(h + d * CAM.cy / CAM.fy)
 
 
 def test_track_and_perceive_give_the_same_poses() -> None:

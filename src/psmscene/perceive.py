@@ -12,7 +12,6 @@ pipelined mode can run it for frame t+1 while stage 2 works on frame t.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -23,12 +22,10 @@ from psmscene.camera import backproject
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
 from psmscene.frames import (
-    CameraIntrinsics,
     Frame,
     FrameFeatures,
     GroundPlane,
     PoseEstimate,
-    VerticalPlaneFeature,
     world_from_camera,
 )
 from psmscene.geometry import transform_points
@@ -78,29 +75,6 @@ class Percept:
     profile: FreeSpaceProfile
     floor_xy: np.ndarray  # (N, 2) world map points of the ground seen in this frame
     timings: dict[str, float]
-
-
-def annotate_vertical_extent(
-    vertical: list[VerticalPlaneFeature], world_from_camera: np.ndarray, camera: CameraIntrinsics
-) -> None:
-    """Set each feature's ``top`` (highest point) and ``visible_top``: the height at which the
-    image's top row cuts the vertical line over the feature's centre (solved in closed form:
-    the image row of a world point is a ratio of linear functions of its height) (II-D)."""
-    r = world_from_camera[:3, :3]
-    o = world_from_camera[:3, 3]
-    up = r.T @ np.array([0.0, 0.0, 1.0])  # camera-frame change per metre of height
-    den = camera.fy * up[1] + camera.cy * up[2]
-    for f in vertical:
-        z = f.points[:, 2]
-        k = int(0.98 * (len(z) - 1))
-        f.top = float(np.partition(z, k)[k]) if len(z) else math.nan  # 98th percentile
-        tops = []
-        for c in (f.start, f.end):
-            base = r.T @ (np.array([c[0], c[1], 0.0]) - o)  # camera coords at height 0
-            # row v = fy y / z + cy = 0  <=>  fy (b_y + H u_y) + cy (b_z + H u_z) = 0
-            h = -(camera.fy * base[1] + camera.cy * base[2]) / den if abs(den) > 1e-12 else -1.0
-            tops.append(h if h > 0 else math.inf)
-        f.visible_top = float(min(tops))
 
 
 class Perception:
@@ -156,10 +130,10 @@ class Perception:
             located.valid,
             located.ground,
             world_from_camera,
+            located.frame.camera,
             self.cfg.features,
             self.rng,
         )
-        annotate_vertical_extent(features.vertical, world_from_camera, located.frame.camera)
         return features
 
     def perceive(self, frame: Frame) -> Percept:

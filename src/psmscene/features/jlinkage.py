@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numba as nb
 import numpy as np
@@ -71,6 +72,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from psmscene.config import FeatureConfig
+from psmscene.features.unionfind import find_root
 from psmscene.geometry import normalize_line
 
 __all__ = [
@@ -81,43 +83,83 @@ __all__ = [
 ]
 
 
+class SegmentRules(Protocol):
+    """The thresholds of the segment step (module doc steps 2 and 7) that J-linkage and the
+    sequential-RANSAC baseline share (:func:`split_segments`)."""
+
+    @property
+    def inlier_distance(self) -> float: ...
+    @property
+    def inlier_distance_per_m2(self) -> float: ...
+    @property
+    def neighbour_scale(self) -> float: ...
+    @property
+    def sample_weight_power(self) -> float: ...
+    @property
+    def min_line_inliers(self) -> int: ...
+    @property
+    def min_line_weight(self) -> float: ...
+    @property
+    def min_segment_length(self) -> float: ...
+    @property
+    def max_segment_gap(self) -> float: ...
+    @property
+    def max_rms_ratio(self) -> float: ...
+    @property
+    def end_trim_ratio(self) -> float: ...
+    @property
+    def flank_width(self) -> float: ...
+    @property
+    def max_flank_ratio(self) -> float: ...
+
+
+def segment_checks(p: SegmentRules) -> dict[str, bool]:
+    """Validity of each shared threshold (name -> ok), for the parameter classes' checks."""
+    return {
+        "inlier_distance": p.inlier_distance > 0,
+        "inlier_distance_per_m2": p.inlier_distance_per_m2 >= 0,
+        "neighbour_scale": p.neighbour_scale > 0,
+        "sample_weight_power": p.sample_weight_power >= 0,
+        "min_line_inliers": p.min_line_inliers >= 2,
+        "min_line_weight": p.min_line_weight >= 0,
+        "min_segment_length": p.min_segment_length >= 0,
+        "max_segment_gap": p.max_segment_gap > 0,
+        "flank_width": p.flank_width >= 0,
+        "max_flank_ratio": p.max_flank_ratio >= 0,
+        "max_rms_ratio": p.max_rms_ratio > 0,
+        "end_trim_ratio": 0 <= p.end_trim_ratio <= 1,
+    }
+
+
 @dataclass(frozen=True, slots=True)
 class JLinkageParams:
-    """Parameters of :func:`fit_line_segments` (metres, map-cell weights). See the module doc."""
+    """Parameters of :func:`fit_line_segments` (metres, map-cell weights). See the module doc.
 
-    inlier_distance: float = 0.04  # m: point-to-line distance of an inlier
-    inlier_distance_per_m2: float = 0.003  # m/m^2: extra tolerance per squared range (origin)
-    samples: int = 400  # number of minimal sets (point pairs), M
-    neighbour_scale: float = 0.5  # m: Gaussian scale of the locality bias
-    sample_weight_power: float = 1.0  # sampling probability ~ weight ** power (0 = uniform)
-    min_line_inliers: int = 8  # fewer points: not a line / not a segment
-    min_line_weight: float = 0.0  # less weight (e.g. point count): not a line / segment
-    min_segment_length: float = 0.3  # m
-    max_segment_gap: float = 0.25  # m: split a line's points at larger gaps
-    max_rms_ratio: float = 0.4  # segment RMS / RMS inlier distance above this: dropped (inf off)
-    end_trim_ratio: float = 0.05  # cells lighter than this x the line's median cell: no bridge
-    flank_width: float = 0.08  # m: width of the bands beside a segment in the flank test
-    max_flank_ratio: float = 0.3  # lighter flank / segment weight above this: dropped (inf off)
-    link_radius: float = 0.1  # m: clusters merge only across points this close (inf: paper)
-    merge_rms_ratio: float = 0.5  # step 4: merge while union RMS <= ratio * inlier d. (0 off)
-    merge_min_points: int = 3  # step 4: clusters with fewer points take no part
-    reassign: bool = True  # step 6: heaviest-first reassignment and refit
+    No defaults of its own: the values live in :class:`psmscene.config.FeatureConfig`, and
+    :meth:`from_config` is the one place that builds them (paper II-D).
+    """
+
+    inlier_distance: float  # m: point-to-line distance of an inlier
+    inlier_distance_per_m2: float  # m/m^2: extra tolerance per squared range (origin)
+    samples: int  # number of minimal sets (point pairs), M
+    neighbour_scale: float  # m: Gaussian scale of the locality bias
+    sample_weight_power: float  # sampling probability ~ weight ** power (0 = uniform)
+    min_line_inliers: int  # fewer points: not a line / not a segment
+    min_line_weight: float  # less weight (e.g. point count): not a line / segment
+    min_segment_length: float  # m
+    max_segment_gap: float  # m: split a line's points at larger gaps
+    max_rms_ratio: float  # segment RMS / RMS inlier distance above this: dropped (inf off)
+    end_trim_ratio: float  # cells lighter than this x the line's median cell: no bridge
+    flank_width: float  # m: width of the bands beside a segment in the flank test
+    max_flank_ratio: float  # lighter flank / segment weight above this: dropped (inf off)
+    link_radius: float  # m: clusters merge only across points this close (inf: paper)
+    merge_rms_ratio: float  # step 4: merge while union RMS <= ratio * inlier d. (0 off)
+    merge_min_points: int  # step 4: clusters with fewer points take no part
+    reassign: bool  # step 6: heaviest-first reassignment and refit
 
     def __post_init__(self) -> None:
-        checks = {
-            "inlier_distance": self.inlier_distance > 0,
-            "inlier_distance_per_m2": self.inlier_distance_per_m2 >= 0,
+        checks = segment_checks(self) | {
             "samples": self.samples >= 0,
-            "neighbour_scale": self.neighbour_scale > 0,
-            "sample_weight_power": self.sample_weight_power >= 0,
-            "min_line_inliers": self.min_line_inliers >= 2,
-            "min_line_weight": self.min_line_weight >= 0,
-            "min_segment_length": self.min_segment_length >= 0,
-            "max_segment_gap": self.max_segment_gap > 0,
-            "flank_width": self.flank_width >= 0,
-            "max_flank_ratio": self.max_flank_ratio >= 0,
-            "max_rms_ratio": self.max_rms_ratio > 0,
-            "end_trim_ratio": 0 <= self.end_trim_ratio <= 1,
             "link_radius": self.link_radius > 0,
             "merge_rms_ratio": self.merge_rms_ratio >= 0,
             "merge_min_points": self.merge_min_points >= 2,
@@ -393,6 +435,42 @@ def _jaccard(bits: np.ndarray, counts: np.ndarray, a: int, b: int) -> float:
 
 
 @nb.njit(cache=True)
+def _row_counts(bits: np.ndarray) -> np.ndarray:
+    """Size of each row's preference set (set bits per row)."""
+    k = bits.shape[0]
+    counts = np.zeros(k, dtype=np.int64)
+    for r in range(k):
+        c = 0
+        for w in range(bits.shape[1]):
+            c += _popcount(bits[r, w])
+        counts[r] = c
+    return counts
+
+
+@nb.njit(cache=True)
+def _nearest(dist: np.ndarray, active: np.ndarray, r: int, best: float) -> tuple[float, int]:
+    """Smallest ``dist[r, s]`` below ``best`` over active s != r, and that s (-1: none)."""
+    arg = -1
+    for s in range(dist.shape[0]):
+        if s != r and active[s] and dist[r, s] < best:
+            best = dist[r, s]
+            arg = s
+    return best, arg
+
+
+@nb.njit(cache=True)
+def _resolve_roots(parent: np.ndarray) -> None:
+    """Point every element (parent >= 0) straight at its root, in place."""
+    for r in range(parent.shape[0]):
+        if parent[r] < 0:
+            continue
+        root = r
+        while parent[root] != root:
+            root = parent[root]
+        parent[r] = root
+
+
+@nb.njit(cache=True)
 def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """J-linkage clustering of K preference sets; returns each row's cluster root, -1 if empty.
 
@@ -427,16 +505,8 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     near = np.full(k, -1, dtype=np.int64)
     exact = np.ones(k, dtype=np.bool_)
     for r in range(k):
-        if not active[r]:
-            continue
-        best = np.float32(1.0)
-        arg = -1
-        for s in range(k):
-            if s != r and active[s] and dist[r, s] < best:
-                best = dist[r, s]
-                arg = s
-        low[r] = best
-        near[r] = arg
+        if active[r]:
+            low[r], near[r] = _nearest(dist, active, r, np.float32(1.0))
     while True:
         r = -1
         best = np.float32(1.0)
@@ -447,24 +517,12 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
         if r < 0:
             break  # every distance is 1
         if not exact[r]:
-            best = np.float32(1.0)
-            arg = -1
-            for s in range(k):
-                if s != r and active[s] and dist[r, s] < best:
-                    best = dist[r, s]
-                    arg = s
-            low[r] = best
-            near[r] = arg
+            low[r], near[r] = _nearest(dist, active, r, np.float32(1.0))
             exact[r] = True
             continue
         a = min(r, near[r])
         b = max(r, near[r])
-        # merge b into a: intersection of preference sets
-        c = 0
-        for w in range(bits.shape[1]):
-            bits[a, w] &= bits[b, w]
-            c += _popcount(bits[a, w])
-        counts[a] = c
+        _intersect(bits, counts, a, b)  # merge b into a
         active[b] = False
         parent[b] = a
         low[b] = 1.0
@@ -491,14 +549,7 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
         low[a] = best
         near[a] = arg
         exact[a] = True
-    # resolve roots
-    for r in range(k):
-        if parent[r] < 0:
-            continue
-        root = r
-        while parent[root] != root:
-            root = parent[root]
-        parent[r] = root
+    _resolve_roots(parent)
     return parent
 
 
@@ -557,18 +608,6 @@ def _radius_pairs(pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
 
 
 @nb.njit(cache=True)
-def _find(parent: np.ndarray, r: int) -> int:
-    root = r
-    while parent[root] != root:
-        root = parent[root]
-    while parent[r] != root:  # path compression
-        nxt = parent[r]
-        parent[r] = root
-        r = nxt
-    return root
-
-
-@nb.njit(cache=True)
 def _rescan(
     r: int,
     bits: np.ndarray,
@@ -589,7 +628,7 @@ def _rescan(
     n_new = 0
     s0 = start[r]
     for q in range(s0, s0 + size[r]):
-        s = _find(parent, pool[q])
+        s = find_root(parent, pool[q])
         if mark[s] == stamp:
             continue
         mark[s] = stamp
@@ -639,27 +678,11 @@ def _argmin_blocks(low: np.ndarray, bmin: np.ndarray) -> int:
 
 
 @nb.njit(cache=True)
-def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
-    """J-linkage clustering restricted to the edges (ea[k], eb[k]) of a neighbourhood graph.
-
-    Clusters merge only along edges (a cluster's neighbours are the union of its members').
-    As in :func:`_agglomerate`, ``low[r]`` is a lower bound of cluster r's smallest distance,
-    exact when ``exact[r]``; the next merge is found by a linear scan of ``low``, a row that
-    is not exact is rescanned first. A merge costs O(degree). Returns each row's root, -1
-    for an empty preference set.
-    """
-    k = bits_in.shape[0]
-    nw = bits_in.shape[1]
-    bits = bits_in.copy()
-    counts = np.zeros(k, dtype=np.int64)
-    for r in range(k):
-        c = 0
-        for w in range(nw):
-            c += _popcount(bits[r, w])
-        counts[r] = c
-    empty = counts == 0
-    parent = np.arange(k)
-    # adjacency lists in a growing pool: node r owns pool[start[r]:start[r] + size[r]]
+def _adjacency(
+    ea: np.ndarray, eb: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Adjacency lists of k nodes in a pool with room to grow: (pool, start, size, top);
+    node r owns pool[start[r]:start[r] + size[r]], pool[top:] is free."""
     m = ea.shape[0]
     deg = np.zeros(k, dtype=np.int64)
     for e in range(m):
@@ -680,13 +703,19 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
         size[a] += 1
         pool[start[b] + size[b]] = a
         size[b] += 1
-    top = acc
+    return pool, start, size, acc
+
+
+@nb.njit(cache=True)
+def _edge_nearest(
+    bits: np.ndarray, counts: np.ndarray, empty: np.ndarray, ea: np.ndarray, eb: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact nearest neighbour along the edges of each node, each edge once: (low, near);
+    a non-empty node with no neighbour below 1 gets 1."""
+    k = counts.shape[0]
     low = np.full(k, np.inf)
     near = np.full(k, -1, dtype=np.int64)
-    exact = np.ones(k, dtype=np.bool_)
-    mark = np.full(k, -1, dtype=np.int64)
-    stamp = 0
-    for e in range(m):  # exact nearest neighbours: each edge once
+    for e in range(ea.shape[0]):
         a = ea[e]
         b = eb[e]
         if empty[a] or empty[b]:
@@ -701,6 +730,74 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
     for r in range(k):
         if low[r] > 1.0 and not empty[r]:
             low[r] = 1.0
+    return low, near
+
+
+@nb.njit(cache=True)
+def _intersect(bits: np.ndarray, counts: np.ndarray, a: int, b: int) -> None:
+    """Merge row b into row a: a's preference set becomes the intersection (and its count)."""
+    c = 0
+    for w in range(bits.shape[1]):
+        bits[a, w] &= bits[b, w]
+        c += _popcount(bits[a, w])
+    counts[a] = c
+
+
+@nb.njit(cache=True)
+def _union_lists(
+    a: int,
+    b: int,
+    parent: np.ndarray,
+    pool: np.ndarray,
+    start: np.ndarray,
+    size: np.ndarray,
+    mark: np.ndarray,
+    stamp: int,
+    top: int,
+) -> tuple[np.ndarray, int]:
+    """New neighbour list of a after b merged into it: the roots of both lists, without a,
+    deduplicated, appended at ``top`` (the pool grows when full). Returns (pool, top)."""
+    mark[a] = stamp
+    need = size[a] + size[b]
+    if top + need > pool.shape[0]:
+        grown = np.empty(2 * (top + need), dtype=np.int64)
+        grown[:top] = pool[:top]
+        pool = grown
+    new_start = top
+    n_new = 0
+    for src in (a, b):
+        for q in range(start[src], start[src] + size[src]):
+            s = find_root(parent, pool[q])
+            if mark[s] != stamp:
+                mark[s] = stamp
+                pool[new_start + n_new] = s
+                n_new += 1
+    start[a] = new_start
+    size[a] = n_new
+    size[b] = 0
+    return pool, new_start + n_new
+
+
+@nb.njit(cache=True)
+def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
+    """J-linkage clustering restricted to the edges (ea[k], eb[k]) of a neighbourhood graph.
+
+    Clusters merge only along edges (a cluster's neighbours are the union of its members').
+    As in :func:`_agglomerate`, ``low[r]`` is a lower bound of cluster r's smallest distance,
+    exact when ``exact[r]``; the next merge is found from block minima of ``low``, a row that
+    is not exact is rescanned first. A merge costs O(degree). Returns each row's root, -1
+    for an empty preference set.
+    """
+    k = bits_in.shape[0]
+    bits = bits_in.copy()
+    counts = _row_counts(bits)
+    empty = counts == 0
+    parent = np.arange(k)
+    pool, start, size, top = _adjacency(ea, eb, k)
+    low, near = _edge_nearest(bits, counts, empty, ea, eb)
+    exact = np.ones(k, dtype=np.bool_)
+    mark = np.full(k, -1, dtype=np.int64)
+    stamp = 0
     bmin = np.full((k + _BLOCK - 1) // _BLOCK, np.inf)
     for r in range(0, k, _BLOCK):
         _block_update(low, bmin, r)
@@ -716,39 +813,15 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
             continue
         a = min(r, near[r])
         b = max(r, near[r])
-        c = 0
-        for w in range(nw):
-            bits[a, w] &= bits[b, w]
-            c += _popcount(bits[a, w])
-        counts[a] = c
+        _intersect(bits, counts, a, b)
         parent[b] = a
         low[b] = np.inf
         _block_update(low, bmin, b)
-        # new neighbour list of a: roots of both lists, without a, deduplicated
         stamp += 1
-        mark[a] = stamp
-        need = size[a] + size[b]
-        if top + need > cap:
-            cap = 2 * (top + need)
-            grown = np.empty(cap, dtype=np.int64)
-            grown[:top] = pool[:top]
-            pool = grown
-        new_start = top
-        n_new = 0
-        for src in (a, b):
-            for q in range(start[src], start[src] + size[src]):
-                s = _find(parent, pool[q])
-                if mark[s] != stamp:
-                    mark[s] = stamp
-                    pool[new_start + n_new] = s
-                    n_new += 1
-        start[a] = new_start
-        size[a] = n_new
-        top = new_start + n_new
-        size[b] = 0
+        pool, top = _union_lists(a, b, parent, pool, start, size, mark, stamp, top)
         best = 1.0
         arg = -1
-        for q in range(new_start, new_start + n_new):
+        for q in range(start[a], start[a] + size[a]):
             s = pool[q]
             if empty[s]:
                 continue
@@ -770,7 +843,7 @@ def _agglomerate_graph(bits_in: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> n
         _block_update(low, bmin, a)
     out = np.empty(k, dtype=np.int64)
     for r in range(k):
-        out[r] = -1 if empty[r] else _find(parent, r)
+        out[r] = -1 if empty[r] else find_root(parent, r)
     return out
 
 
@@ -810,10 +883,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
     near = np.full(k, -1, dtype=np.int64)
     exact = np.ones(k, dtype=np.bool_)
     for r in range(k):
-        for s in range(k):
-            if s != r and cost[r, s] < low[r]:
-                low[r] = cost[r, s]
-                near[r] = s
+        low[r], near[r] = _nearest(cost, active, r, np.inf)
     while True:
         r = -1
         best = max_cost
@@ -825,12 +895,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
         if r < 0:
             break
         if not exact[r]:
-            low[r] = np.inf
-            near[r] = -1
-            for s in range(k):
-                if s != r and active[s] and cost[r, s] < low[r]:
-                    low[r] = cost[r, s]
-                    near[r] = s
+            low[r], near[r] = _nearest(cost, active, r, np.inf)
             exact[r] = True
             continue
         a = min(r, near[r])
@@ -858,11 +923,7 @@ def _merge_collinear(m_in: np.ndarray, max_cost: float) -> np.ndarray:
             elif near[s] == a or near[s] == b:
                 exact[s] = False
         exact[a] = True
-    for r in range(k):
-        root = r
-        while parent[root] != root:
-            root = parent[root]
-        parent[r] = root
+    _resolve_roots(parent)
     return parent
 
 
@@ -1055,31 +1116,22 @@ def _weighted_median(values: np.ndarray, groups: np.ndarray, n: int) -> np.ndarr
     return out
 
 
-def split_segments(
+def _gap_runs(
     pts: np.ndarray,
     w: np.ndarray,
-    thr: np.ndarray,
     labels: np.ndarray,
     alpha: np.ndarray,
-    d: np.ndarray,
-    *,
-    min_inliers: int,
-    min_weight: float,
-    min_length: float,
     max_gap: float,
-    flank_width: float,
-    max_flank_ratio: float,
-    max_rms_ratio: float,
     end_trim_ratio: float,
-) -> LineFit:
-    """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Step 7, first half: each line's points split into runs at gaps (module doc).
 
-    ``labels`` (N,) assigns points to the lines (alpha, d) (or -1).
+    Returns (members, seg_of, brk): the points in runs, sorted by line and along it, the run
+    of each, and where a run starts; None when no point is in a run.
     """
-    n = pts.shape[0]
     members = np.flatnonzero(labels >= 0)
     if members.size == 0:
-        return LineFit.empty(n)
+        return None
     lab = labels[members]
     t = -pts[members, 0] * np.sin(alpha[lab]) + pts[members, 1] * np.cos(alpha[lab])
     order = np.lexsort((t, lab))
@@ -1089,7 +1141,7 @@ def split_segments(
     solid = w[members] >= end_trim_ratio * _weighted_median(w[members], lab, alpha.size)[lab]
     sidx = np.flatnonzero(solid)
     if sidx.size == 0:
-        return LineFit.empty(n)
+        return None
     brk = np.ones(sidx.size, dtype=bool)
     brk[1:] = (lab[sidx[1:]] != lab[sidx[:-1]]) | (np.diff(t[sidx]) > max_gap)
     run = np.cumsum(brk) - 1
@@ -1098,35 +1150,24 @@ def split_segments(
     nxt = np.searchsorted(sidx, pos, side="left")
     inside = (prev >= 0) & (nxt < sidx.size)
     inside[inside] = run[prev[inside]] == run[nxt[inside]]
-    members, lab, t = members[inside], lab[inside], t[inside]
+    members = members[inside]
     seg_of = run[prev[inside]]
     brk = np.ones(members.size, dtype=bool)
     brk[1:] = seg_of[1:] != seg_of[:-1]
-    n_seg = int(seg_of[-1]) + 1
-    seg_labels = np.full(n, -1, dtype=np.int64)
-    seg_labels[members] = seg_of
-    s_alpha, s_d, s_weight, s_count, s_rms = fit_lines(pts, w, seg_labels, n_seg)
-    # extent along each segment's own line
-    ts = -pts[members, 0] * np.sin(s_alpha[seg_of]) + pts[members, 1] * np.cos(s_alpha[seg_of])
-    starts = np.flatnonzero(brk)
-    tmin = np.minimum.reduceat(ts, starts)
-    tmax = np.maximum.reduceat(ts, starts)
-    length = tmax - tmin
-    keep = (s_count >= min_inliers) & (s_weight >= min_weight) & (length >= min_length)
-    keep &= s_weight > 0
-    if math.isfinite(max_rms_ratio):
-        thr2 = np.bincount(seg_of, w[members] * thr[members] ** 2, minlength=n_seg)
-        keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
-    if flank_width > 0 and np.any(keep):
-        ks = np.flatnonzero(keep)
-        flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], flank_width)
-        keep[ks] = flank <= max_flank_ratio * s_weight[ks]
-    kept = np.flatnonzero(keep)
-    kept = kept[np.lexsort((kept, -s_weight[kept]))]  # heaviest first, stable
-    new_index = np.full(n_seg, -1, dtype=np.int64)
-    new_index[kept] = np.arange(kept.size)
-    out_labels = np.full(n, -1, dtype=np.int64)
-    out_labels[members] = new_index[seg_of]
+    return members, seg_of, brk
+
+
+def _segment_list(
+    kept: np.ndarray,
+    s_alpha: np.ndarray,
+    s_d: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    s_weight: np.ndarray,
+    s_rms: np.ndarray,
+    out_labels: np.ndarray,
+) -> list[LineSegment2D]:
+    """Step 7, last part: the kept runs (in order) as normalised segments."""
     by_segment = np.argsort(out_labels, kind="stable")  # ascending point index per segment
     bounds = np.searchsorted(out_labels[by_segment], np.arange(kept.size + 1))
     segments: list[LineSegment2D] = []
@@ -1151,6 +1192,56 @@ def split_segments(
                 rms=float(s_rms[s]),
             )
         )
+    return segments
+
+
+def split_segments(
+    pts: np.ndarray,
+    w: np.ndarray,
+    thr: np.ndarray,
+    labels: np.ndarray,
+    alpha: np.ndarray,
+    d: np.ndarray,
+    rules: SegmentRules,
+) -> LineFit:
+    """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
+
+    ``labels`` (N,) assigns points to the lines (alpha, d) (or -1); ``rules`` gives the
+    gap, count, weight, length, RMS and flank thresholds (paper II-D).
+    """
+    n = pts.shape[0]
+    runs = _gap_runs(pts, w, labels, alpha, rules.max_segment_gap, rules.end_trim_ratio)
+    if runs is None:
+        return LineFit.empty(n)
+    members, seg_of, brk = runs
+    n_seg = int(seg_of[-1]) + 1
+    seg_labels = np.full(n, -1, dtype=np.int64)
+    seg_labels[members] = seg_of
+    s_alpha, s_d, s_weight, s_count, s_rms = fit_lines(pts, w, seg_labels, n_seg)
+    # extent along each segment's own line
+    ts = -pts[members, 0] * np.sin(s_alpha[seg_of]) + pts[members, 1] * np.cos(s_alpha[seg_of])
+    starts = np.flatnonzero(brk)
+    tmin = np.minimum.reduceat(ts, starts)
+    tmax = np.maximum.reduceat(ts, starts)
+    length = tmax - tmin
+    keep = (s_count >= rules.min_line_inliers) & (s_weight >= rules.min_line_weight)
+    keep &= length >= rules.min_segment_length
+    keep &= s_weight > 0
+    max_rms_ratio = rules.max_rms_ratio
+    if math.isfinite(max_rms_ratio):
+        thr2 = np.bincount(seg_of, w[members] * thr[members] ** 2, minlength=n_seg)
+        keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
+    if rules.flank_width > 0 and np.any(keep):
+        ks = np.flatnonzero(keep)
+        flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], rules.flank_width)
+        keep[ks] = flank <= rules.max_flank_ratio * s_weight[ks]
+    kept = np.flatnonzero(keep)
+    kept = kept[np.lexsort((kept, -s_weight[kept]))]  # heaviest first, stable
+    new_index = np.full(n_seg, -1, dtype=np.int64)
+    new_index[kept] = np.arange(kept.size)
+    out_labels = np.full(n, -1, dtype=np.int64)
+    out_labels[members] = new_index[seg_of]
+    segments = _segment_list(kept, s_alpha, s_d, tmin, tmax, s_weight, s_rms, out_labels)
     return LineFit(segments, out_labels)
 
 
@@ -1233,22 +1324,7 @@ def fit_line_segments(
     if params.reassign:
         labels = _reassign(pts, w, thr, labels, alpha, d, params.max_segment_gap)
         alpha, d, _, _, _ = fit_lines(pts, w, labels, n_lines)
-    return split_segments(
-        pts,
-        w,
-        thr,
-        labels,
-        alpha,
-        d,
-        min_inliers=params.min_line_inliers,
-        min_weight=params.min_line_weight,
-        min_length=params.min_segment_length,
-        max_gap=params.max_segment_gap,
-        flank_width=params.flank_width,
-        max_flank_ratio=params.max_flank_ratio,
-        max_rms_ratio=params.max_rms_ratio,
-        end_trim_ratio=params.end_trim_ratio,
-    )
+    return split_segments(pts, w, thr, labels, alpha, d, params)
 
 
 def _merge_clusters(
