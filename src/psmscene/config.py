@@ -288,6 +288,18 @@ class FeatureConfig:
         3.0, "", "the ceiling peak must hold this many times the points just below / above it"
     )
     ceiling_tolerance: float = param(0.06, "m", "points this far below the ceiling are ceiling")
+    ceiling_search_height: float = param(
+        4.0, "m", "ceilings up to this height are found for the ceiling label (3)"
+    )
+    ceiling_min_height: float = param(
+        1.9, "m", "a horizontal plane lower than this is not the ceiling (a table's underside)"
+    )
+    ceiling_label_bin: float = param(
+        0.05, "m", "height histogram bin of the ceiling found for the label (3)"
+    )
+    ceiling_label_min_share: float = param(
+        0.1, "", "share of the points above the camera in that ceiling's height peak"
+    )
     merge_angle: float = param(0.1, "rad", "collinear segments: max angle between them")
     merge_offset: float = param(
         0.05, "m", "collinear segments: max distance of the lighter's ends to the heavier line"
@@ -470,6 +482,15 @@ class OutputConfig:
     )
     clutter_height_per_m2: float = param(
         0.001, "m/m^2", "extra height per squared metre of depth (sensor noise)"
+    )
+    ceiling_margin: float = param(
+        0.03, "m", "observations this close below the ceiling (or above) are labelled ceiling"
+    )
+    ceiling_margin_per_m2: float = param(
+        0.003, "m/m^2", "extra ceiling margin per squared metre of depth (sensor noise)"
+    )
+    ceiling_detections: int = param(
+        3, "frames", "frames that must have found the ceiling before it is labelled"
     )
 
 

@@ -228,3 +228,4 @@ class FrameFeatures:
     pixel_feature: np.ndarray  # (h, w) int32: index into vertical / point_sets, else -1
     stride: int
     noise_clusters: int = 0  # clusters too small to be point-set features
+    ceiling_height: float | None = None  # world z of the ceiling found in view (label 3)

@@ -27,6 +27,7 @@ from psmscene.frames import (
     PoseEstimate,
 )
 from psmscene.perceive import Percept, Perception
+from psmscene.psm.ceiling import CeilingEstimate
 from psmscene.psm.filter import FilterStep, HypothesisFilter
 from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
@@ -77,6 +78,7 @@ class Interpretation:
     posterior: float
     hypotheses: int
     clutter: list[ClutterRegion]
+    ceiling: float | None = None  # height of the ceiling (world z), when one was found
 
 
 class Interpreter:
@@ -96,6 +98,7 @@ class Interpreter:
         self.frames = 0
         self.last: FrameResult | None = None
         self.wall_ids = WallLabelIds()
+        self.ceiling = CeilingEstimate(self.cfg.output.ceiling_detections)
 
     def perceive(self, frame: Frame) -> Percept:
         """Stage 1 of a frame (:meth:`psmscene.perceive.Perception.perceive`: ground, pose,
@@ -110,6 +113,7 @@ class Interpreter:
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
+        self.ceiling.add(p.features.ceiling_height)
         fov = p.frame.camera.horizontal_fov
         step = self.filter.step(
             p.frame.index,
@@ -167,7 +171,15 @@ class Interpreter:
             wall_ids=result.wall_ids,
         )
         v_ok, c_ok = self._explained(result)
-        return label_images(projection, frame.depth, result.features, v_ok, c_ok, self.cfg.output)
+        return label_images(
+            projection,
+            frame.depth,
+            result.features,
+            v_ok,
+            c_ok,
+            self.cfg.output,
+            self.ceiling.height,
+        )
 
     @staticmethod
     def _explained(result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
@@ -213,4 +225,5 @@ class Interpreter:
             posterior if math.isfinite(posterior) else 0.0,
             len(self.filter.hypotheses),
             regions,
+            self.ceiling.height,
         )

@@ -19,6 +19,7 @@ import numpy as np
 from psmscene.camera import cached_pixel_rays
 from psmscene.config import OutputConfig
 from psmscene.frames import (
+    CEILING,
     CLUTTER,
     GROUND,
     UNLABELLED,
@@ -142,8 +143,10 @@ def label_images(
     v_explained: np.ndarray,
     c_explained: np.ndarray,
     cfg: OutputConfig,
+    ceiling_height: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(labels/plane, labels/scene) at full resolution (uint16)."""
+    """(labels/plane, labels/scene) at full resolution (uint16). With ``ceiling_height``
+    (the model's ceiling, psm.ceiling), observations on the ceiling are labelled 3 in both."""
     valid = depth > 0
     plane = projection.labels.copy()
     plane[~valid] = UNLABELLED
@@ -161,4 +164,16 @@ def label_images(
         clutter |= valid & (plane == GROUND) & above
     scene = plane.copy()
     scene[clutter] = CLUTTER
+    if ceiling_height is not None and projection.height_rate is not None:
+        # on the ceiling: the observation is at its height, and no wall of the model stands
+        # in front of where the ray meets it (the top rows of a wall stay wall)
+        rate = projection.height_rate
+        height = projection.origin_height + depth * rate
+        below = cfg.ceiling_margin + cfg.ceiling_margin_per_m2 * depth * depth
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_ceiling = (ceiling_height - projection.origin_height) / rate
+        wall_first = (plane >= WALL_BASE) & (projection.depth < t_ceiling)
+        ceiling = valid & (rate > 0) & (height >= ceiling_height - below) & ~wall_first
+        plane[ceiling] = CEILING
+        scene[ceiling] = CEILING
     return plane, scene

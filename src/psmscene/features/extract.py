@@ -732,20 +732,32 @@ def _height_histogram(
     return hist, n_up
 
 
-def _ceiling_height(z: np.ndarray, floor: float, stride: int, fc: FeatureConfig) -> float | None:
-    """Height of a ceiling seen below ``max_height``, or None (module doc 2).
+def _ceiling_height(
+    z: np.ndarray,
+    floor: float,
+    stride: int,
+    fc: FeatureConfig,
+    top: float | None = None,
+    step: float | None = None,
+    min_share: float | None = None,
+) -> float | None:
+    """Height of a ceiling seen below ``top`` (default ``max_height``), or None (module
+    doc 2); ``step`` and ``min_share`` default to ``ceiling_bin`` and ``ceiling_min_share``.
 
     ``z`` are the heights of candidate points; only peaks above ``floor`` count, but the
     histogram starts 3 bins lower so a band cut by ``floor`` is not a peak.
     """
-    start = floor - 3 * fc.ceiling_bin
-    bins = max(4, math.ceil((fc.max_height - start) / fc.ceiling_bin))
-    hist, n_up = _height_histogram(z, start, floor, fc.max_height, fc.ceiling_bin, bins)
+    top = fc.max_height if top is None else top
+    step = fc.ceiling_bin if step is None else step
+    min_share = fc.ceiling_min_share if min_share is None else min_share
+    start = floor - 3 * step
+    bins = max(4, math.ceil((top - start) / step))
+    hist, n_up = _height_histogram(z, start, floor, top, step, bins)
     if full_resolution_count(n_up, stride) < fc.ceiling_min_points:
         return None
     peak3 = np.convolve(hist, np.ones(3, dtype=np.int64), mode="same")
     k = 4 + int(np.argmax(peak3[4:]))
-    if peak3[k] < fc.ceiling_min_share * n_up:
+    if peak3[k] < min_share * n_up:
         return None
     # a plane at one height, not a band cut out of a wall by the top of the view: the
     # windows just below and above the peak must hold far fewer points
@@ -753,7 +765,45 @@ def _ceiling_height(z: np.ndarray, floor: float, stride: int, fc: FeatureConfig)
     above = int(peak3[k + 3]) if k + 3 < bins else 0
     if peak3[k] < fc.ceiling_prominence * max(below, above):
         return None
-    return start + (k + 0.5) * fc.ceiling_bin
+    return start + (k + 0.5) * step
+
+
+def detect_ceiling(
+    points: np.ndarray,
+    valid: np.ndarray,
+    ground: GroundPlane,
+    world_from_camera: np.ndarray,
+    fc: FeatureConfig,
+) -> float | None:
+    """Height (world z) of the ceiling in view, or None: the peak test of module doc 2 over
+    every other valid working-grid point above the camera, up to ``ceiling_search_height``
+    (the feature stage itself looks only below ``max_height``). Planes lower than
+    ``ceiling_min_height`` (the underside of a table seen from a low camera) are not a
+    ceiling. Far ceilings are noisy, so the histogram is coarser (``ceiling_label_bin``) and
+    walls, which spread over every height below it, may hold more of the points
+    (``ceiling_label_min_share``). Used for the ceiling label (3), not by the features."""
+    k = 2
+    sub = np.asarray(points)[::k, ::k][np.asarray(valid)[::k, ::k]]
+    if sub.size == 0:
+        return None
+    row = np.asarray(world_from_camera, dtype=np.float64)[2]
+    z = (sub.astype(np.float64) @ row[:3] + row[3]).astype(np.float32)
+    floor = max(ground.height + fc.ceiling_margin, fc.ceiling_min_height)
+    if floor >= fc.ceiling_search_height:
+        return None
+    peak = _ceiling_height(
+        z,
+        floor,
+        int(ground.stride) * k,
+        fc,
+        fc.ceiling_search_height,
+        fc.ceiling_label_bin,
+        fc.ceiling_label_min_share,
+    )
+    if peak is None:
+        return None
+    near = z[np.abs(z - peak) <= 1.5 * fc.ceiling_label_bin]  # the peak's points
+    return float(np.median(near)) if near.size else peak
 
 
 class _Timer:
@@ -1035,4 +1085,7 @@ def extract_features(
             pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer
         )
         psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)
-    return FrameFeatures(vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise)
+    ceiling = detect_ceiling(pts, valid, ground, world_from_camera, fc) if np.any(valid) else None
+    return FrameFeatures(
+        vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise, ceiling
+    )

@@ -20,6 +20,7 @@ def interpretation_dict(
     hypotheses: int,
     posterior: float,
     extra: dict[str, Any] | None = None,
+    ceiling: float | None = None,
 ) -> dict[str, Any]:
     """The interpretation.json document (CONTRACT.md section 2); ``extra`` adds fields."""
     doc: dict[str, Any] = {
@@ -37,6 +38,7 @@ def interpretation_dict(
         ],
         "hypotheses": int(hypotheses),
         "posterior": float(posterior),
+        "ceiling": None if ceiling is None else {"height": float(ceiling)},
     }
     if extra:
         doc.update(extra)

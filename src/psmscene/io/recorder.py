@@ -126,6 +126,7 @@ class Recorder:
                 "skipped_frames": skipped,
                 "use_clutter": self.cfg.likelihood.use_clutter,
             },
+            ceiling=final.ceiling,
         )
         write_interpretation(self.out / "interpretation.json", doc)
         return Recording(
