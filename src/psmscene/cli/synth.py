@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="N",
-        help="seed of the noise and textures (default 0; with --random: SEED)",
+        help="seed of the noise and textures (default 0)",
     )
     p.add_argument(
         "--frames",
@@ -57,11 +57,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     if args.random is not None:
-        scene = random_scene(args.random, args.family)
-        seed = args.random if args.seed == 0 else args.seed
+        scene = random_scene(args.random, args.family)  # SEED draws the scene, --seed the noise
     else:
         scene = get_scene(args.scene)  # unknown name: one-line ConfigError listing the scenes
-        seed = args.seed
+    seed = args.seed
     n = scene.frames if args.frames is None else args.frames
     tty = sys.stderr.isatty()
 

@@ -47,3 +47,21 @@ def cached_scene(name: str, seed: int = 0, frames: int | None = None) -> Path:
         if not _complete(path):
             raise
     return path
+
+
+def cached_random_scene(seed: int, family: str, frames: int) -> Path:
+    """The first ``frames`` frames of randomised scene (seed, family)
+    (:func:`psmscene.synth.random_scenes.random_scene`), rendered on first use."""
+    from psmscene.synth.random_scenes import RANDOM_VERSION, random_scene
+
+    path = cache_root() / "random" / f"{family}-{seed}-n{frames}-v{RENDER_VERSION}.{RANDOM_VERSION}"
+    if _complete(path):
+        return path
+    if path.exists():
+        shutil.rmtree(path, ignore_errors=True)
+    try:
+        write_sequence(random_scene(seed, family), path, frames=frames)  # noise seed 0
+    except OSError:
+        if not _complete(path):
+            raise
+    return path

@@ -574,8 +574,14 @@ def _sensor(rng: np.random.Generator) -> SensorModel:
     )
 
 
-def random_scene(seed: int, family: str = "mixed", frames: int = 120, rate: float = 15.0) -> Scene:
-    """A random scene of ``family``, the same for the same (seed, family, frames, rate)."""
+RANDOM_VERSION = 1  # bump when a seed would give another scene
+RANDOM_FRAMES = 120  # default length (8 s at 15 Hz); fewer frames render a prefix
+RANDOM_RATE = 15.0  # Hz
+
+
+def random_scene(seed: int, family: str = "mixed") -> Scene:
+    """A random scene of ``family``, the same for the same (seed, family)."""
+    frames, rate = RANDOM_FRAMES, RANDOM_RATE
     if family not in (*FAMILIES, "mixed"):
         raise ConfigError(None, f"unknown family {family!r}; choose one of: "
                           f"{', '.join((*FAMILIES, 'mixed'))}")  # fmt: skip

@@ -1,0 +1,65 @@
+"""Accuracy floors on randomised scenes of the development range (issue 10): every family,
+30 frames (3 scored), scored like the suite benchmark (CONTRACT.md section 3).
+
+The passing seeds are regression guards. The ``xfail(strict=True)`` cases are known failures
+of today's method, each on a scene that shows one (issue 10, "what goes wrong"); they fail
+loudly (XPASS) once the method handles them, and then become floors.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from psmscene.cli import main
+from psmscene.synth.cache import cached_random_scene
+
+FRAMES = 30
+FLOOR = 0.94  # Plane and Scene Accuracy; these scenes score 0.96-1.00 today
+
+KNOWN = {
+    ("corridor", 1): "a wardrobe beside the corridor wall becomes the wall; the wall is lost",
+    ("junction", 1): "a near, low-texture side wall is not modelled in the first frames",
+}
+
+
+def _score(family: str, seed: int, tmp_path: Path) -> tuple[float, float]:
+    seq = cached_random_scene(seed, family, FRAMES)
+    out = tmp_path / "out"
+    assert main(["run", str(seq), "--out", str(out), "--quiet"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["frames_scored"] == 3
+    return m["plane_accuracy"], m["scene_accuracy"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("family", "seed"),
+    [
+        ("corridor", 0),
+        ("corridor", 2),
+        ("junction", 0),
+        ("room", 0),
+        ("room", 2),
+        ("hall", 0),
+        ("hall", 2),
+    ],
+)
+def test_randomised_scenes_stay_above_the_floor(family: str, seed: int, tmp_path: Path) -> None:
+    plane, scene = _score(family, seed, tmp_path)
+    assert plane >= FLOOR and scene >= FLOOR, (plane, scene)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("family", "seed"),
+    [
+        pytest.param(f, s, marks=pytest.mark.xfail(strict=True, reason=why))
+        for (f, s), why in KNOWN.items()
+    ],
+)
+def test_known_failures_of_the_method(family: str, seed: int, tmp_path: Path) -> None:
+    plane, scene = _score(family, seed, tmp_path)
+    assert plane >= FLOOR and scene >= FLOOR, (plane, scene)
