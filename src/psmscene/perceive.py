@@ -125,7 +125,7 @@ class Perception:
     def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
         """Vertical-plane and point-set features of a located frame in the frame given by
         ``world_from_camera``, with their vertical extent (paper II-D)."""
-        features = extract_features(
+        return extract_features(
             located.points,
             located.valid,
             located.ground,
@@ -134,7 +134,6 @@ class Perception:
             self.cfg.features,
             self.rng,
         )
-        return features
 
     def perceive(self, frame: Frame) -> Percept:
         """All of stage 1: ground, pose, features and the free-space profile (paper II-A,

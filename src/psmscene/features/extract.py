@@ -1075,6 +1075,7 @@ def extract_features(
     vertical: list[VerticalPlaneFeature] = []
     psets: list[PointSetFeature] = []
     noise = 0
+    ceiling = None
     if np.any(valid):
         pts32 = np.ascontiguousarray(pts, dtype=np.float32)
         valid_c = np.ascontiguousarray(valid, dtype=bool)
@@ -1085,7 +1086,7 @@ def extract_features(
             pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer
         )
         psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)
-    ceiling = detect_ceiling(pts, valid, ground, world_from_camera, fc) if np.any(valid) else None
+        ceiling = detect_ceiling(pts32, valid_c, ground, world_from_camera, fc)
     return FrameFeatures(
         vertical, psets, kind.reshape(h, w), feature.reshape(h, w), stride, noise, ceiling
     )

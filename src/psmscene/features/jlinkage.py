@@ -462,12 +462,8 @@ def _nearest(dist: np.ndarray, active: np.ndarray, r: int, best: float) -> tuple
 def _resolve_roots(parent: np.ndarray) -> None:
     """Point every element (parent >= 0) straight at its root, in place."""
     for r in range(parent.shape[0]):
-        if parent[r] < 0:
-            continue
-        root = r
-        while parent[root] != root:
-            root = parent[root]
-        parent[r] = root
+        if parent[r] >= 0:
+            parent[r] = find_root(parent, r)
 
 
 @nb.njit(cache=True)
@@ -481,12 +477,7 @@ def _agglomerate(bits_in: np.ndarray) -> np.ndarray:
     """
     k = bits_in.shape[0]
     bits = bits_in.copy()
-    counts = np.zeros(k, dtype=np.int64)
-    for r in range(k):
-        c = 0
-        for w in range(bits.shape[1]):
-            c += _popcount(bits[r, w])
-        counts[r] = c
+    counts = _row_counts(bits)
     active = counts > 0
     parent = np.arange(k)
     for r in range(k):
