@@ -2,7 +2,7 @@
 
     PYTHONPATH=src python benchmarks/suite.py --range validation --out /tmp/suite
         [--per-family 10] [--frames 60] [--methods ours no_clutter no_priors ransac] [--jobs 2]
-        [--engine local|ray]
+        [--engine local|ray] [--set section.key=value ...]
 
 Seeds are split once, here, into a development range (``DEVELOPMENT``: seeds 0-9999 of each
 family, for tuning) and a validation range (``VALIDATION``: seeds 10000-19999, never looked
@@ -113,7 +113,11 @@ def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
 
 
 def run_suite(
-    scenes: list[Scene], methods: tuple[str, ...], engine: str, jobs: int
+    scenes: list[Scene],
+    methods: tuple[str, ...],
+    engine: str,
+    jobs: int,
+    extra: tuple[tuple[str, Any], ...] = (),
 ) -> list[dict[str, Any]]:
     """Render the scenes, run every method on every scene through the batch engine
     (``psmscene.batch.run_batch``; the RANSAC baseline as a task of the same engine), and
@@ -122,7 +126,7 @@ def run_suite(
 
     run_tasks(_render, scenes, engine, jobs)
     ours = [m for m in methods if m in BATCH_VALUES]
-    pairs = [Pair(s.seq, s.out(m), BATCH_VALUES[m]) for s in scenes for m in ours]
+    pairs = [Pair(s.seq, s.out(m), BATCH_VALUES[m] + extra) for s in scenes for m in ours]
 
     def progress(i: int, _: object) -> None:
         print(f"\r{i + 1}/{len(pairs)} runs", end="", file=sys.stderr, flush=True)
@@ -176,6 +180,16 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
     return "\n".join(lines) + "\n", table
 
 
+def _setting(text: str) -> tuple[str, Any]:
+    """``section.key=value`` as a batch grid value (the value parsed as TOML)."""
+    import tomllib
+
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise SystemExit(f"--set {text!r}: expected SECTION.KEY=VALUE")
+    return key.strip(), tomllib.loads(f"v = {value.strip()}")["v"]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--range", choices=("development", "validation"), default="validation")
@@ -186,8 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N")
     ap.add_argument("--engine", choices=("local", "ray"), default="local",
                     help="the psmscene batch engine (default: a local process pool)")  # fmt: skip
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a config value for the psmscene methods (a TOML value), for "
+                    "ablations on the development range")  # fmt: skip
     ap.add_argument("--out", type=Path, required=True, metavar="DIR")
     args = ap.parse_args(argv)
+    extra = tuple(_setting(s) for s in args.set)
     methods = tuple(args.methods)
     if "ransac" in methods:
         try:
@@ -201,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     scenes = [Scene(f, seeds[k], args.frames, root)
               for f in args.families for k in range(args.per_family)]  # fmt: skip
     t0 = time.perf_counter()
-    rows = run_suite(scenes, methods, args.engine, max(args.jobs, 1))
+    rows = run_suite(scenes, methods, args.engine, max(args.jobs, 1), extra)
     md, table = summarise(rows, methods)
     elapsed = time.perf_counter() - t0
     header = (f"Suite, {args.range} range, {len(scenes)} scenes x {args.frames} frames, "

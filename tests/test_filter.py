@@ -96,3 +96,20 @@ def test_the_cap_keeps_exactly_the_most_probable_survivors() -> None:
         assert math.isclose(float(np.exp(lp).sum()), 1.0, rel_tol=1e-12)
     np.testing.assert_allclose(np.exp(lp_small), np.exp(lp_big[:k]) / np.exp(lp_big[:k]).sum())
     assert small_step.posterior == math.exp(lp_small[0]) > big_step.posterior
+
+
+def test_a_child_made_twice_does_not_add_up_its_parents_probability() -> None:
+    """Children start with their parent's probability: the same child from two simple
+    hypotheses is one child (the more probable), and a child equal to a held hypothesis is
+    not added, so copies never outweigh the parent they came from."""
+    from psmscene.psm.model import PSMHypothesis, Wall
+
+    f = HypothesisFilter.from_config(Config())
+    held = PSMHypothesis(0, [Wall.through(0, (0.0, 2.0), (3.0, 2.0))], math.log(0.6))
+    f.hypotheses = [held]
+    same_as_held = PSMHypothesis(1, [Wall.through(5, (0.0, 2.0), (3.0, 2.0))], math.log(0.6))
+    walls = [Wall.through(0, (0.0, 2.0), (3.0, 2.0)), Wall.through(1, (3.0, -1.0), (3.0, 2.0))]
+    child_a = PSMHypothesis(2, [w.copy() for w in walls], math.log(0.6))
+    child_b = PSMHypothesis(3, [w.copy() for w in walls], math.log(0.3))
+    new = f._new_children([same_as_held, child_b, child_a])
+    assert [h.id for h in new] == [2]

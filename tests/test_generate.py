@@ -5,15 +5,17 @@ from map_scenes import Surface, observe
 
 from psmscene.config import Config
 from psmscene.geometry import angle_difference
+from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import build_profile
 from psmscene.psm.generate import (
     IdSource,
     combine,
     repair_violations,
     simple_hypotheses,
+    stacked_walls,
     wall_candidates,
 )
-from psmscene.psm.model import EndpointType
+from psmscene.psm.model import EndpointType, PSMHypothesis, Wall
 from psmscene.psm.refine import refine_hypothesis
 
 CFG = Config()
@@ -273,8 +275,8 @@ def test_a_wall_found_behind_a_parents_wall_replaces_it_as_furniture_in_front() 
         )
         if _has_wall(h, math.pi / 2, 0.68)
     )
-    beyond = [Surface(np.array([4.2, 1.1]), np.array([8.0, 1.1]), 2.6)]
-    profile1, feats1 = _frame(beyond, (3.0, 0.0), math.radians(15))
+    beyond = [Surface(np.array([3.0, 1.1]), np.array([8.0, 1.1]), 2.6)]
+    profile1, feats1 = _frame(shelf + beyond, (3.0, 0.0), math.radians(15))
     simple = [
         h
         for h in simple_hypotheses(
@@ -291,3 +293,58 @@ def test_a_wall_found_behind_a_parents_wall_replaces_it_as_furniture_in_front() 
     g = Config().hypotheses
     g.furniture_in_front = False
     assert combine(parent, simple[0], profile1, None, ids, 1, g, FS, VIS) is None
+
+
+def test_collinear_pieces_either_side_of_a_seen_through_gap_are_one_wall_with_an_opening() -> None:
+    # the far side of a junction: wall x = 3.5 for |y| > 1.2, and the corridor beyond the gap
+    # seen up to its end wall x = 6; the two pieces make one candidate line
+    surfaces = [
+        Surface(np.array([3.5, -2.4]), np.array([3.5, -1.2]), 2.5),
+        Surface(np.array([3.5, 1.2]), np.array([3.5, 2.4]), 2.5),
+        Surface(np.array([6.0, -1.2]), np.array([6.0, 1.2]), 2.5),
+    ]
+    profile, feats = _frame(surfaces, (0.0, 0.0), 0.0)
+    cands = [c for c in wall_candidates(feats, G, MAX_H) if len(c.members) == 2]
+    assert len(cands) == 1
+    hyps = simple_hypotheses(cands, profile, None, IdSource(), 0, G, FS, VIS)
+    assert len(hyps) == 1, "the line with its opening is consistent"
+    (w,) = hyps[0].walls
+    assert abs(w.d * math.cos(w.alpha) - 3.5) < 0.05
+    assert len(w.segments) == 2
+    inner = [w.segments[0].end, w.segments[1].start]
+    assert all(e.type is EndpointType.OCCLUDING for e in inner)
+    ys = sorted(abs(float(w.point(e.t)[1])) for e in inner)
+    assert all(abs(y - 1.2) < 0.15 for y in ys)
+
+
+def test_walls_either_side_of_a_seen_through_gap_are_not_stacked() -> None:
+    # two walls nearly in line (x = 3.6 north of a corridor, x = 3.78 south of it) and the
+    # corridor seen through the gap between them up to its end wall x = 6: neither open end
+    # can run on across the gap, so neither stands in front of the other (no furniture)
+    I = EndpointType.INDEFINITE
+    north = Wall.through(0, (3.6, 0.97), (3.6, 1.7), I, I)
+    south = Wall.through(1, (3.78, -1.9), (3.78, -0.85), I, I)
+    cam = np.array([0.2, 0.0])
+    h = PSMHypothesis(0, [north, south], 0.0)
+    assert stacked_walls(h, cam, G) == [0]  # without evidence the open ends may meet
+    surfaces = [
+        Surface(np.array([3.6, 0.97]), np.array([3.6, 1.7]), 2.5),
+        Surface(np.array([3.78, -1.9]), np.array([3.78, -0.85]), 2.5),
+        Surface(np.array([6.0, -0.85]), np.array([6.0, 0.97]), 2.5),
+    ]
+    profile, _ = _frame(surfaces, cam, 0.0)
+    assert stacked_walls(h, cam, G, None, FS, profile) == []
+
+
+def test_parallel_walls_with_floor_seen_between_them_are_not_stacked() -> None:
+    # nearly in line, open ends facing each other, floor seen across both lines between them
+    I = EndpointType.INDEFINITE
+    a = Wall.through(0, (3.0, -3.0), (3.0, -1.0), I, I)
+    b = Wall.through(1, (2.8, 1.0), (2.8, 3.0), I, I)
+    cam = np.array([0.0, 0.0])
+    h = PSMHypothesis(0, [a, b], 0.0)
+    assert stacked_walls(h, cam, G) == [1]
+    floor = FloorMap(FS.floor_cell, 1)
+    xs, ys = np.meshgrid(np.arange(0.0, 4.0, 0.02), np.arange(-0.9, 0.9, 0.02))
+    floor.add(np.stack([xs.ravel(), ys.ravel()], axis=1))
+    assert stacked_walls(h, cam, G, floor, FS) == []

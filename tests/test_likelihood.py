@@ -341,3 +341,18 @@ def test_a_wall_out_of_everyone_s_way_changes_nothing_but_simplicity() -> None:
         assert coverage(b, CFG) == coverage(a, CFG)
         ta, tb = likelihood(h, pf, 2, CFG), likelihood(more, pf, 3, CFG)
         assert tb.accuracy == ta.accuracy and tb.simplicity < ta.simplicity
+
+
+def test_coverage_weighted_by_length_prefers_the_long_face() -> None:
+    """With coverage_length_power = 1 a feature counts by its seen length: explaining a 3 m
+    wall and not a 1 m pillar face is coverage 0.75; each counts 1 in the paper's eq. 5."""
+    feats = [vf((0.0, 2.0), (3.0, 2.0)), vf((4.0, 1.0), (5.0, 1.0))]
+    h = PSMHypothesis(0, [_on_feature(0, feats[0])], 0.0)
+    by_length = LikelihoodConfig(coverage_length_power=1.0)
+    by_count = LikelihoodConfig(coverage_length_power=0.0)
+    assert likelihood(h, prepare_features(feats, [], by_length), 1, by_length).coverage == (
+        pytest.approx(0.75)
+    )
+    assert likelihood(h, prepare_features(feats, [], by_count), 1, by_count).coverage == (
+        pytest.approx(0.5)
+    )

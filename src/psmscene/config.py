@@ -342,6 +342,13 @@ class LikelihoodConfig:
     point_set_fraction: float = param(
         0.7, "", "share of a point set's points within epsilon of the wall", "appendix"
     )
+    coverage_length_power: float = param(
+        1.0,
+        "",
+        "eq. 5 with weights: a vertical-plane feature counts length^p (0: each counts 1, the "
+        "paper; 1: by its seen length)",
+        "eq. 5",
+    )
     use_clutter: bool = param(
         True, "", "False: coverage = 1 and accuracy over all features (paper III ablation)", "III"
     )

@@ -60,6 +60,7 @@ class PreparedFeatures:
     c_owner: np.ndarray  # (K,) index of the point set of each point
     c_count: np.ndarray  # (C,) subsampled points per point set
     v_capped: np.ndarray | None = None  # (V,) bool: planes the camera sees above (no wall)
+    v_weight: np.ndarray | None = None  # (V,) coverage weight of each plane (None: 1 each)
 
     @property
     def n_v(self) -> int:
@@ -115,6 +116,7 @@ def prepare_features(
         np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64),
         np.asarray(count, dtype=np.int64),
         None if capped is None else np.asarray(capped, dtype=bool),
+        None if cfg.coverage_length_power == 0.0 else length**cfg.coverage_length_power,
     )
 
 
@@ -195,6 +197,7 @@ class Explanation:
     c_match: np.ndarray  # (C,) int64
     c_fraction: np.ndarray  # (C,)
     use_clutter: bool = True
+    v_weight: np.ndarray | None = None  # (V,) coverage weights (None: each feature counts 1)
 
     @property
     def n_v(self) -> int:
@@ -360,6 +363,7 @@ def explain_prepared(
         c_match,
         c_fraction,
         cfg.use_clutter,
+        pf.v_weight,
     )
 
 

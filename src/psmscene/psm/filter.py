@@ -131,6 +131,24 @@ class HypothesisFilter:
                 best[sig] = hi
         self.hypotheses = list(best.values())
 
+    def _new_children(self, children: list[PSMHypothesis]) -> list[PSMHypothesis]:
+        """The children that are new: one per signature (the most probable), none that
+        duplicates a hypothesis already in the set. A child starts with its parent's
+        probability, so the same child made from several simple hypotheses (or a child equal
+        to a hypothesis the set holds) must not add that probability up (II-G's merge of
+        duplicates is for hypotheses that converge, not for copies)."""
+        g = self.params.hypotheses
+        held = {duplicate_key(h, g) for h in self.hypotheses}
+        best: dict[tuple, PSMHypothesis] = {}
+        for c in children:
+            key = duplicate_key(c, g)
+            if key in held:
+                continue
+            kept = best.get(key)
+            if kept is None or c.log_posterior > kept.log_posterior:
+                best[key] = c
+        return list(best.values())
+
     def _normalise(self) -> None:
         """Posteriors of the set normalised (:func:`psmscene.psm.likelihood.normalise`)."""
         if not self.hypotheses:
@@ -207,6 +225,7 @@ class HypothesisFilter:
                     )
                     if c is not None:
                         children.append(c)
+            children = self._new_children(children)
             self.hypotheses.extend(children)
             generated = len(children)
         self.last_generation = frame_index

@@ -188,14 +188,45 @@ def wall_from_candidate(
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
 ) -> Wall:
-    """A one-segment wall over the candidate's extent, ends typed from the free space."""
+    """A wall over the candidate's extent, ends typed from the free space; with the physical
+    priors, an opening wherever this frame sees through the line between its features (two
+    wall pieces either side of a junction's gap are one line, but not one segment)."""
     start = Endpoint(c.t0, end_type(c.alpha, c.d, c.t0, -1.0, profile, g, fs))
     end = Endpoint(c.t1, end_type(c.alpha, c.d, c.t1, +1.0, profile, g, fs))
     for e in (start, end):
         if e.type is EndpointType.OCCLUDING:
             e.var = g.endpoint_var
     cov = np.diag([g.wall_alpha_var, g.wall_d_var])
-    return Wall(wall_id, c.alpha, c.d, cov, [WallSegment(start, end)])
+    segment = WallSegment(start, end)
+    segments = [segment]
+    if g.physical_priors and len(c.members) > 1:
+        rays = rays_through_segment(profile, c.alpha, c.d, c.t0, c.t1, fs)
+        segments = split_at_intervals(segment, violated_intervals(rays, fs), g)
+    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment])
+
+
+def split_at_intervals(
+    s: WallSegment, intervals: list[tuple[float, float]], g: HypothesisConfig
+) -> list[WallSegment]:
+    """``s`` with an opening over each interval (occluding ends, the variance of an opening's
+    edge); pieces shorter than ``min_wall_length`` are dropped."""
+    pieces = [s]
+    for ta, tb in intervals:
+        next_pieces = []
+        for p in pieces:
+            if tb < p.start.t or ta > p.end.t:
+                next_pieces.append(p)
+                continue
+            if ta - p.start.t >= g.min_wall_length:
+                next_pieces.append(
+                    WallSegment(p.start, Endpoint(ta, EndpointType.OCCLUDING, g.opening_edge_var))
+                )
+            if p.end.t - tb >= g.min_wall_length:
+                next_pieces.append(
+                    WallSegment(Endpoint(tb, EndpointType.OCCLUDING, g.opening_edge_var), p.end)
+                )
+        pieces = next_pieces
+    return pieces
 
 
 def _corner(a: Wall, b: Wall, g: HypothesisConfig) -> tuple[float, float, int, int] | None:
@@ -317,10 +348,68 @@ def is_short_and_bounded(
     return True
 
 
-def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, g: HypothesisConfig) -> list[int]:
+def _open_limits(
+    w: Wall, profile: FreeSpaceProfile | None, fs: FreeSpaceConfig | None
+) -> tuple[float, float]:
+    """How far ``w``'s line can go on beyond its first and last ends: given this frame's
+    ``profile``, to the first place beyond the end where the camera sees through the line;
+    else without bound. (Not "to the nearest other wall": the other wall may be the very
+    furniture face the stacked-wall rule is to find.)"""
+    lo_c, hi_c = w.extent
+    lo, hi = -math.inf, math.inf
+    if profile is None or fs is None:
+        return lo, hi
+    for t0, t1, side in ((lo_c - fs.max_range, lo_c, -1), (hi_c, hi_c + fs.max_range, 1)):
+        rays = rays_through_segment(profile, w.alpha, w.d, t0, t1, fs)
+        seen = rays.t[rays.violated]
+        if seen.size:
+            if side < 0:
+                lo = float(seen.max())
+            else:
+                hi = float(seen.min())
+    return lo, hi
+
+
+def _on_line_of(a: Wall, b: Wall, t: float, same: bool) -> float:
+    """b's along-line coordinate ``t`` (possibly infinite) as a coordinate on a's line
+    (``same``: the two lines run the same way)."""
+    if math.isinf(t):
+        return t if same else -t
+    return float(along_line(a.alpha, a.d, b.point(t)))
+
+
+def _floor_open_between(
+    a: Wall, b: Wall, lo: float, hi: float, floor: FloorMap, fs: FreeSpaceConfig
+) -> bool:
+    """Floor seen on both sides of both lines over the stretch [lo, hi] of a's line (and
+    its projection on b's): neither wall goes on there."""
+    ends = a.point(np.array([lo + fs.floor_end_gap, hi - fs.floor_end_gap]))
+    tb = np.sort(along_line(b.alpha, b.d, ends))
+    return floor.open_across(
+        a.alpha, a.d, lo + fs.floor_end_gap, hi - fs.floor_end_gap,
+        fs.floor_offset, fs.floor_min_share,
+    ) and floor.open_across(
+        b.alpha, b.d, float(tb[0]), float(tb[1]), fs.floor_offset, fs.floor_min_share
+    )  # fmt: skip
+
+
+def stacked_walls(
+    h: PSMHypothesis,
+    camera_xy: np.ndarray,
+    g: HypothesisConfig,
+    floor: FloorMap | None = None,
+    fs: FreeSpaceConfig | None = None,
+    profile: FreeSpaceProfile | None = None,
+) -> list[int]:
     """Ids of walls standing close in front of a parallel wall of ``h`` (as seen from the
     camera) over an overlapping stretch: two walls that near, one behind the other, are not
-    architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe)."""
+    architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe).
+
+    An indefinite end may go on behind clutter, so it counts as open -- but not (given this
+    frame's ``profile``) past where the camera sees through its line, nor across a stretch
+    where (given the ``floor`` seen so far) floor was seen on both sides of both lines: two
+    walls either side of a corridor or of a recess, nearly in line, are not one behind the
+    other."""
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
     for a, b in itertools.combinations(h.walls, 2):
@@ -336,25 +425,42 @@ def stacked_walls(h: PSMHypothesis, camera_xy: np.ndarray, g: HypothesisConfig) 
         off = signed_distance(a.alpha, a.d, ends_b) * math.copysign(1.0, sa)
         if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
             continue
-        # extents, open where an end is indefinite (the wall may go on behind clutter)
+        # extents, open where an end is indefinite (the wall may go on behind clutter), up to
+        # where the camera sees through the line
         tb = along_line(a.alpha, a.d, ends_b)
-        b_lo_open, b_hi_open = (
-            b.segments[0].start.type is EndpointType.INDEFINITE,
-            b.segments[-1].end.type is EndpointType.INDEFINITE,
+        same = bool(tb[0] <= tb[1])
+        b_start, b_end = _open_limits(b, profile, fs)
+        b_first = (
+            _on_line_of(a, b, b_start, same)
+            if b.segments[0].start.type is EndpointType.INDEFINITE
+            else None
         )
-        if tb[0] > tb[1]:  # b runs the other way along a's line
-            b_lo_open, b_hi_open = b_hi_open, b_lo_open
-        b_lo = -math.inf if b_lo_open else float(tb.min())
-        b_hi = math.inf if b_hi_open else float(tb.max())
-        lo, hi = a.extent
-        if a.segments[0].start.type is EndpointType.INDEFINITE:
-            lo = -math.inf
-        if a.segments[-1].end.type is EndpointType.INDEFINITE:
-            hi = math.inf
+        b_last = (
+            _on_line_of(a, b, b_end, same)
+            if b.segments[-1].end.type is EndpointType.INDEFINITE
+            else None
+        )
+        if not same:
+            b_first, b_last = b_last, b_first
+        b_lo_c, b_hi_c = float(tb.min()), float(tb.max())
+        b_lo = b_lo_c if b_first is None else b_first
+        b_hi = b_hi_c if b_last is None else b_last
+        lo_c, hi_c = a.extent
+        a_lim = _open_limits(a, profile, fs)
+        lo = a_lim[0] if a.segments[0].start.type is EndpointType.INDEFINITE else lo_c
+        hi = a_lim[1] if a.segments[-1].end.type is EndpointType.INDEFINITE else hi_c
         overlap = min(hi, b_hi) - max(lo, b_lo)
         sep = float(np.mean(off))
         if overlap < g.stack_min_overlap or abs(sep) >= g.min_wall_separation:
             continue
+        gap_lo, gap_hi = min(hi_c, b_hi_c), max(lo_c, b_lo_c)  # between the seen extents
+        if (
+            floor is not None
+            and fs is not None
+            and gap_hi - gap_lo > g.stack_min_overlap
+            and _floor_open_between(a, b, gap_lo, gap_hi, floor, fs)
+        ):
+            continue  # the open ends would have to cross floor seen on both sides
         if sep > 0 and sep < abs(sa):  # b between the camera and a
             out.append(b.id)
         elif sep < 0:  # a between the camera and b
@@ -378,7 +484,7 @@ def is_consistent(
         return True
     if any(is_short_and_bounded(w, g, fs, h.walls, profile, floor) for w in h.walls):
         return False
-    if stacked_walls(h, profile.origin, g):
+    if stacked_walls(h, profile.origin, g, floor, fs, profile):
         return False
     for w in h.walls:
         for s in w.segments:
@@ -481,20 +587,27 @@ def combine(
     connect_corners(child, g)
     child.update_dihedral_endpoints()
     if g.physical_priors and g.furniture_in_front:
-        _drop_furniture_in_front(child, added, profile.origin, g)
+        _drop_furniture_in_front(child, added, profile, g, floor, fs)
     if not is_consistent(child, profile, floor, g, fs, vis):
         return None
     return child
 
 
 def _drop_furniture_in_front(
-    child: PSMHypothesis, added: set[int], camera_xy: np.ndarray, g: HypothesisConfig
+    child: PSMHypothesis,
+    added: set[int],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    floor: FloorMap | None = None,
+    fs: FreeSpaceConfig | None = None,
 ) -> None:
     """A new wall found close behind a parallel wall of the parent (stacked_walls) shows
     the parent's wall to be furniture in front of it: the child keeps the new wall and drops
     the old one (its corners become occluding). A new wall in front of an old one is not
     touched (the child is then inconsistent: the new wall is the furniture)."""
-    nearer = [i for i in stacked_walls(child, camera_xy, g) if i not in added]
+    nearer = [
+        i for i in stacked_walls(child, profile.origin, g, floor, fs, profile) if i not in added
+    ]
     if not nearer:
         return
     gone = set(nearer)
@@ -539,29 +652,9 @@ def repair_violations(
             n_bad = int(rays.violated.sum())
             if n_bad > g.max_violated_share * max(rays.bins.size, 1):
                 continue  # the camera sees through most of it: drop the segment
-            pieces = [s]
-            for ta, tb in intervals:
-                next_pieces = []
-                for p in pieces:
-                    if tb < p.start.t or ta > p.end.t:
-                        next_pieces.append(p)
-                        continue
-                    if ta - p.start.t >= g.min_wall_length:
-                        next_pieces.append(
-                            WallSegment(
-                                p.start, Endpoint(ta, EndpointType.OCCLUDING, g.opening_edge_var)
-                            )
-                        )
-                    if p.end.t - tb >= g.min_wall_length:
-                        next_pieces.append(
-                            WallSegment(
-                                Endpoint(tb, EndpointType.OCCLUDING, g.opening_edge_var), p.end
-                            )
-                        )
-                pieces = next_pieces
-            new_segments.extend(pieces)
+            new_segments.extend(split_at_intervals(s, intervals, g))
         w.segments = new_segments
-    stacked = set(stacked_walls(child, profile.origin, g))
+    stacked = set(stacked_walls(child, profile.origin, g, floor, fs, profile))
     for w in child.walls:
         if w.segments and (
             is_short_and_bounded(w, g, fs, child.walls, profile, floor) or w.id in stacked

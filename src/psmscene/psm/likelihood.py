@@ -3,7 +3,9 @@
 Each term is its own function so users can inspect and tune it (navigation vs.
 architectural modelling):
 
-* coverage, eq. 5: ``w_v |V_i|/|V| + w_c |C_i|/|C|``. **Missing feature kinds**: when a
+* coverage, eq. 5: ``w_v |V_i|/|V| + w_c |C_i|/|C|``; with ``coverage_length_power`` p > 0
+  each vertical-plane feature counts with weight length^p (p = 1: the share of the seen
+  wall length that is explained), so a wall's long face outweighs a pillar's narrow one. **Missing feature kinds**: when a
   frame has no point-set features the point-set term is dropped and the weights are
   renormalised, so coverage = |V_i|/|V| (the paper's Fig. 4 table: M1 explains 2 of 4
   vertical features and has coverage 0.50); likewise with no vertical features,
@@ -54,10 +56,14 @@ def coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
     if not expl.use_clutter:
         return 1.0  # the ablation: every feature is explained (exactly 1, no rounding)
     nv, nc = expl.n_v, expl.n_c
+    share_v = expl.n_v_explained / nv if nv else 0.0
+    if nv and expl.v_weight is not None:
+        total = float(expl.v_weight.sum())
+        share_v = float(expl.v_weight[expl.v_explained].sum()) / total if total > 0 else 0.0
     if nv and nc:
-        return cfg.w_v * expl.n_v_explained / nv + cfg.w_c * expl.n_c_explained / nc
+        return cfg.w_v * share_v + cfg.w_c * expl.n_c_explained / nc
     if nv:
-        return expl.n_v_explained / nv
+        return share_v
     if nc:
         return expl.n_c_explained / nc
     return 1.0
