@@ -47,3 +47,17 @@ def test_run_shows_a_bar_on_a_terminal_unless_quiet(
     assert main(args + (["--quiet"] if quiet else [])) == 0
     shown = "10/10" in term.getvalue()
     assert shown != quiet
+
+
+def test_no_bar_does_not_import_tqdm() -> None:
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "from psmscene.cli.progress import progress_bar\n"
+        "with progress_bar(3, 'x') as bar:\n"
+        "    bar.update(2); bar.set_postfix_str('h', refresh=False)\n"
+        "assert bar.n == 2 and bar.total == 3\n"
+        "assert 'tqdm' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, stderr=subprocess.PIPE)

@@ -167,3 +167,32 @@ def test_summary_names_unpaired_and_unreadable_frames(
     assert "skipped       1 unreadable: 0.133333 (" in summary and "cannot read" in summary
     doc = json.loads((out / "interpretation.json").read_text())
     assert doc["frames"] == 4 and doc["skipped_frames"] == 1
+
+
+# imported by none of a run's stages: each costs start-up time (issue 13)
+NOT_IMPORTED_BY_RUN = (
+    "matplotlib",
+    "scipy.optimize",
+    "scipy.spatial",
+    "tqdm",
+    "rerun",
+    "rosbags",
+    "open3d",
+    "pyrealsense2",
+)
+
+
+def test_a_scored_run_imports_nothing_it_does_not_use(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    seq = cached_scene("corner", seed=0, frames=12)
+    code = (
+        "import sys\n"
+        "from psmscene.cli import main\n"
+        f"assert main(['run', {str(seq)!r}, '--out', {str(tmp_path / 'o')!r}, '--quiet']) == 0\n"
+        f"heavy = [m for m in {NOT_IMPORTED_BY_RUN!r} if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert (tmp_path / "o" / "metrics.json").is_file() and (tmp_path / "o" / "map.png").is_file()

@@ -64,3 +64,32 @@ def test_intersection_and_tum_round_trip() -> None:
     m = Pose2(0.3, -0.4, 0.7).matrix4()
     m[2, 3] = 0.8
     assert np.allclose(tum_to_matrix(np.array(matrix_to_tum(m))), m)
+
+
+def test_quaternions_are_scipys_to_the_bit() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from psmscene.geometry import quaternion_to_rotation, rotation_to_quaternion
+
+    mats = list(Rotation.random(2000, random_state=3).as_matrix())
+    mats += [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
+    for th in np.linspace(-math.pi, math.pi, 101):
+        c, s = math.cos(th), math.sin(th)
+        mats.append(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]))
+        mats.append(np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]]))
+    for m in mats:
+        assert np.array_equal(rotation_to_quaternion(m), Rotation.from_matrix(m).as_quat())
+    for q in np.random.default_rng(4).normal(size=(2000, 4)):
+        assert np.array_equal(quaternion_to_rotation(q), Rotation.from_quat(q).as_matrix())
+
+
+def test_a_matrix_that_is_not_a_rotation_goes_to_scipy() -> None:
+    import pytest
+    from scipy.spatial.transform import Rotation
+
+    from psmscene.geometry import rotation_to_quaternion
+
+    skew = np.eye(3) + 1e-6 * np.arange(9.0).reshape(3, 3)  # orthonormalised by scipy
+    assert np.array_equal(rotation_to_quaternion(skew), Rotation.from_matrix(skew).as_quat())
+    with pytest.raises(ValueError):
+        rotation_to_quaternion(np.diag([1.0, 1.0, -1.0]))  # a reflection

@@ -158,11 +158,74 @@ def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
     return pts @ transform[:3, :3].T.astype(pts.dtype) + transform[:3, 3].astype(pts.dtype)
 
 
+def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) unit quaternion of a 3x3 rotation matrix, as
+    ``scipy.spatial.transform.Rotation.from_matrix(rotation).as_quat()`` gives it, to the bit:
+    the same method (Markley's: from the largest of the diagonal and the trace) with the same
+    operations in the same order. A matrix that is not orthonormal within 1e-12 goes to scipy
+    (which first makes it orthonormal); importing scipy.spatial costs about 0.1 s, so the
+    trajectories of a run do not."""
+    m = np.asarray(rotation, dtype=np.float64)
+    if m.shape != (3, 3) or not np.all(np.abs(m @ m.T - np.eye(3)) <= 1e-12):
+        from scipy.spatial.transform import Rotation  # here: scipy.spatial is slow to import
+
+        return np.asarray(Rotation.from_matrix(m).as_quat(), dtype=np.float64)
+    if not np.linalg.det(m) > 0:
+        from scipy.spatial.transform import Rotation  # its error for a reflection
+
+        return np.asarray(Rotation.from_matrix(m).as_quat(), dtype=np.float64)
+    e = m.tolist()  # Python floats: IEEE double arithmetic, as scipy's compiled loop
+    trace = e[0][0] + e[1][1] + e[2][2]
+    decision = (e[0][0], e[1][1], e[2][2], trace)
+    choice = max(range(4), key=lambda k: (decision[k], -k))  # the first largest, as argmax
+    q = [0.0, 0.0, 0.0, 0.0]
+    if choice != 3:
+        i = choice
+        j = (i + 1) % 3
+        k = (j + 1) % 3
+        q[i] = 1 - trace + 2 * e[i][i]
+        q[j] = e[j][i] + e[i][j]
+        q[k] = e[k][i] + e[i][k]
+        q[3] = e[k][j] - e[j][k]
+    else:
+        q[0] = e[2][1] - e[1][2]
+        q[1] = e[0][2] - e[2][0]
+        q[2] = e[1][0] - e[0][1]
+        q[3] = 1 + trace
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array([c / norm for c in q], dtype=np.float64)
+
+
+def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
+    """3x3 rotation of an (x, y, z, w) quaternion (normalised first), as
+    ``Rotation.from_quat(quat).as_matrix()`` gives it, to the bit; a zero or non-finite
+    quaternion goes to scipy (for its error)."""
+    v = np.asarray(quat, dtype=np.float64).reshape(-1).tolist()
+    if len(v) != 4 or not all(math.isfinite(c) for c in v):
+        from scipy.spatial.transform import Rotation
+
+        return np.asarray(Rotation.from_quat(quat).as_matrix(), dtype=np.float64)
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3])
+    if not norm > 0:
+        from scipy.spatial.transform import Rotation
+
+        return np.asarray(Rotation.from_quat(quat).as_matrix(), dtype=np.float64)
+    x, y, z, w = (c / norm for c in v)
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array(
+        [
+            [x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
+            [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
+            [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2],
+        ],
+        dtype=np.float64,
+    )
+
+
 def matrix_to_tum(transform: np.ndarray) -> tuple[float, ...]:
     """(tx, ty, tz, qx, qy, qz, qw) of a 4x4 transform, Hamilton quaternion as TUM writes it."""
-    from scipy.spatial.transform import Rotation  # here: scipy.spatial is slow to import
-
-    q = Rotation.from_matrix(transform[:3, :3]).as_quat()  # x, y, z, w
+    q = rotation_to_quaternion(transform[:3, :3])  # x, y, z, w
     if q[3] < 0:
         q = -q
     t = transform[:3, 3]
@@ -179,7 +242,5 @@ def matrix_to_tum(transform: np.ndarray) -> tuple[float, ...]:
 
 def tum_to_matrix(values: np.ndarray) -> np.ndarray:
     """4x4 transform from (tx, ty, tz, qx, qy, qz, qw)."""
-    from scipy.spatial.transform import Rotation
-
     v = np.asarray(values, dtype=np.float64)
-    return rigid_matrix(Rotation.from_quat(v[3:7]).as_matrix(), v[:3])
+    return rigid_matrix(quaternion_to_rotation(v[3:7]), v[:3])

@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from psmscene.errors import ConfigError, InputError, PsmSceneError
+from psmscene.evaluation.assignment import max_weight_assignment
 from psmscene.evaluation.ate import (
     MIN_ATE_POSES,
     AteResult,
@@ -98,7 +98,7 @@ def frame_accuracy(pred: np.ndarray, gt: np.ndarray) -> FrameScore:
         g_ids, gi = _compact(gw)
         table = np.bincount(pi * len(g_ids) + gi, minlength=len(p_ids) * len(g_ids))
         table = table.reshape(len(p_ids), len(g_ids))
-        rows, cols = linear_sum_assignment(table, maximize=True)
+        rows, cols = max_weight_assignment(table)
         agree = table[rows, cols]
         correct += int(agree.sum())
         matches = {

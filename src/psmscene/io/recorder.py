@@ -26,7 +26,6 @@ without ground truth now) and temporary files left by a killed run. Only names m
 from __future__ import annotations
 
 import os
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -224,15 +223,13 @@ class Recorder:
         clutter = final.clutter
         clutter_pts = np.concatenate([r.points for r in clutter]) if clutter else np.zeros((0, 3))
         path_xy = [p[:2, 3].copy() for p in self._track.poses]
-        with warnings.catch_warnings():  # a title in a script the font lacks: boxes, no noise
-            warnings.filterwarnings("ignore", message="Glyph .* missing from font")
-            draw_map(
-                self.out / "map.png",
-                final.model,
-                np.array(path_xy) if path_xy else np.zeros((0, 2)),
-                clutter_pts,
-                title=f"{self.name}: {len(final.model.walls)} walls, {len(clutter)} clutter regions",
-            )
+        draw_map(
+            self.out / "map.png",
+            final.model,
+            np.array(path_xy) if path_xy else np.zeros((0, 2)),
+            clutter_pts,
+            title=f"{self.name}: {len(final.model.walls)} walls, {len(clutter)} clutter regions",
+        )
         return clutter_pts
 
     def _score(self, final: Interpretation, truth: Truth) -> Metrics:
