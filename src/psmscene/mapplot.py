@@ -33,6 +33,7 @@ _FONT = cv2.FONT_HERSHEY_SIMPLEX
 _TICK_FONT = 0.42
 _SMALL_FONT = 0.36
 _BLACK = (0, 0, 0)
+_SHIFT = 4  # fractional bits of the coordinates of what is drawn on the map
 _WHITE = (255, 255, 255)
 
 
@@ -99,9 +100,11 @@ def _marker_right(img: np.ndarray, centre: tuple[int, int], size: int, colour) -
     cv2.fillConvexPoly(img, tri, colour, cv2.LINE_AA)
 
 
-def _endpoint(img: np.ndarray, centre: tuple[int, int], colour) -> None:
-    cv2.circle(img, centre, 6, colour, -1, cv2.LINE_AA)
-    cv2.circle(img, centre, 6, _BLACK, 1, cv2.LINE_AA)
+def _endpoint(img: np.ndarray, centre: tuple[int, int], colour, shift: int = 0) -> None:
+    """An endpoint marker at ``centre`` (in units of 2**-shift pixels)."""
+    r = 6 << shift
+    cv2.circle(img, centre, r, colour, -1, cv2.LINE_AA, shift)
+    cv2.circle(img, centre, r, _BLACK, 1, cv2.LINE_AA, shift)
 
 
 def render_map(
@@ -137,12 +140,16 @@ def render_map(
     height = top + max(h, row * len(legend) + 10) + 10 + tick_h + 10 + tick_h + 16
     img = np.full((height, width, 3), 255, dtype=np.uint8)
 
-    def px(p: np.ndarray) -> np.ndarray:
-        """Pixel coordinates (x right, y down) of map points, rounded."""
+    def px(p: np.ndarray, shift: int = 0) -> np.ndarray:
+        """Pixel coordinates (x right, y down) of map points, rounded; with ``shift`` in
+        units of 2**-shift pixels (OpenCV's sub-pixel drawing)."""
         q = np.asarray(p, dtype=np.float64).reshape(-1, 2)
         u = left + (q[:, 0] - lo[0]) * scale
         v = top + h - (q[:, 1] - lo[1]) * scale
-        return np.rint(np.stack([u, v], axis=1)).astype(np.int32)
+        return np.rint(np.stack([u, v], axis=1) * (1 << shift)).astype(np.int32)
+
+    def sub(p: np.ndarray) -> np.ndarray:
+        return px(p, _SHIFT)
 
     plot = img[top : top + h + 1, left : left + w + 1]  # a view: drawn into directly
     for v in xt:
@@ -160,21 +167,21 @@ def render_map(
         layer = img.copy()
         for wall in truth.walls:
             for seg in wall.endpoints_xy():
-                a, b = px(seg)
-                cv2.line(layer, tuple(a), tuple(b), (153, 153, 153), 5, cv2.LINE_AA)
+                a, b = sub(seg)
+                cv2.line(layer, tuple(a), tuple(b), (153, 153, 153), 5, cv2.LINE_AA, _SHIFT)
         cv2.addWeighted(layer, 0.5, img, 0.5, 0.0, dst=img)
     if len(traj):
-        cv2.polylines(img, [px(traj)], False, _BLACK, 2, cv2.LINE_AA)
+        cv2.polylines(img, [sub(traj)], False, _BLACK, 2, cv2.LINE_AA, _SHIFT)
         _marker_right(img, tuple(px(traj[-1])[0]), 6, _BLACK)
     wall_bgr = bgr(WALL_COLOUR)
     for wall in model.walls:
         for seg in wall.endpoints_xy():
-            a, b = px(seg)
-            cv2.line(img, tuple(a), tuple(b), wall_bgr, 3, cv2.LINE_AA)
+            a, b = sub(seg)
+            cv2.line(img, tuple(a), tuple(b), wall_bgr, 3, cv2.LINE_AA, _SHIFT)
     for wall in model.walls:
         for s, seg in zip(wall.segments, wall.endpoints_xy(), strict=True):
             for e, p in ((s.start, seg[0]), (s.end, seg[1])):
-                _endpoint(img, tuple(px(p)[0]), bgr(ENDPOINT_COLOURS[e.type]))
+                _endpoint(img, tuple(sub(p)[0]), bgr(ENDPOINT_COLOURS[e.type]), _SHIFT)
         mid = px(wall.endpoints_xy().reshape(-1, 2).mean(axis=0))[0]
         _put(img, str(wall.id), (int(mid[0]) + 4, int(mid[1]) - 4), _SMALL_FONT, wall_bgr)
     # the frame is drawn last: nothing drawn near the edge shows outside it
@@ -215,12 +222,11 @@ def _dots(img: np.ndarray, uv: np.ndarray, colour: tuple[int, int, int], alpha: 
     hgt, wid = img.shape[:2]
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < wid) & (uv[:, 1] >= 0) & (uv[:, 1] < hgt)
     flat = uv[inside, 1].astype(np.int64) * wid + uv[inside, 0]
-    hits = np.bincount(flat, minlength=hgt * wid).reshape(hgt, wid)
-    keep = (1.0 - alpha) ** hits
-    mask = hits > 0
+    pixels, hits = np.unique(flat, return_counts=True)
+    keep = ((1.0 - alpha) ** hits)[:, None]
+    view = img.reshape(-1, 3)
     c = np.array(colour, dtype=np.float64)
-    blended = img[mask] * keep[mask, None] + c * (1.0 - keep[mask, None])
-    img[mask] = np.rint(blended).astype(np.uint8)
+    view[pixels] = np.rint(view[pixels] * keep + c * (1.0 - keep)).astype(np.uint8)
 
 
 def _legend_entries(clutter: bool, path: bool) -> list[tuple[str, str]]:
@@ -261,12 +267,12 @@ def _vertical_text(img: np.ndarray, text: str, x: int, centre_y: int) -> None:
 
 def _crop(img: np.ndarray, pad: int = 10) -> np.ndarray:
     """``img`` cropped to its non-white content plus ``pad`` pixels."""
-    ink = np.flatnonzero((img < 250).any(axis=2).any(axis=0))
-    rows = np.flatnonzero((img < 250).any(axis=2).any(axis=1))
-    if not len(ink) or not len(rows):
+    darkest = np.minimum(np.minimum(img[..., 0], img[..., 1]), img[..., 2])
+    x, y, w, h = cv2.boundingRect((darkest < 250).view(np.uint8))
+    if w == 0 or h == 0:
         return img
-    x0, x1 = max(ink[0] - pad, 0), min(ink[-1] + pad + 1, img.shape[1])
-    y0, y1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, img.shape[0])
+    x0, x1 = max(x - pad, 0), min(x + w + pad, img.shape[1])
+    y0, y1 = max(y - pad, 0), min(y + h + pad, img.shape[0])
     return img[y0:y1, x0:x1]
 
 
