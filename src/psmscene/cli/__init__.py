@@ -7,8 +7,11 @@ exit code 2; Ctrl-C exits with 130. Tracebacks are reserved for real bugs.
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
+import os
 import sys
+import threading
 from collections.abc import Sequence
 
 from psmscene import __version__
@@ -66,7 +69,19 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
+    """Run the command of ``argv`` (default: ``sys.argv[1:]``) and return its exit code.
+
+    Called without ``argv`` -- as the program, by the ``psmscene`` script or ``python -m
+    psmscene`` -- it ends the process itself when the command is done (:func:`exit_now`):
+    the interpreter's teardown of numba's and LLVM's objects takes about 0.3 s, a tenth of
+    a short run. Called with a list (tests, notebooks) it returns."""
+    code = _run_command(list(sys.argv[1:] if argv is None else argv))
+    if argv is None:
+        exit_now(code)
+    return code
+
+
+def _run_command(args_list: list[str]) -> int:
     command = _command_in(args_list)
     parser = build_parser(only=command if command is not None else "")
     args = parser.parse_args(args_list)
@@ -80,6 +95,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 141
+
+
+def exit_now(code: int) -> None:
+    """End the process with ``code`` without the interpreter's teardown of its modules:
+    the ``atexit`` handlers run and the standard streams are flushed first, as at a normal
+    exit. While another Python thread is alive this returns instead (a normal exit joins
+    it). Every output file of the commands is complete before they return (written under
+    a temporary name and renamed), so nothing is left to the teardown."""
+    if threading.active_count() > 1:
+        return
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
+    if run_exitfuncs is None:  # pragma: no cover - not CPython
+        return
+    try:
+        run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe or stream: as Python's exit does
+                code = code or 120
+        os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
