@@ -27,7 +27,10 @@ class GridConfig:
 
     stride: int = param(2, "px", "keep every stride-th pixel in rows and columns")
     max_depth: float = param(
-        6.0, "m", "depth readings beyond this are treated as no reading (0: keep all)"
+        10.0,
+        "m",
+        "depth readings beyond this are treated as no reading (0: keep all); the far end of "
+        "what Kinect-class sensors return, so far walls of a hall are seen",
     )
 
 
@@ -365,7 +368,9 @@ class VisibilityConfig:
     """Which walls of a PSM a pose sees (|M_i|_t of eq. 8), and physical validity (II-C, II-F)."""
 
     n_rays: int = param(64, "rays", "map rays cast across the horizontal field of view")
-    max_range: float = param(6.0, "m", "walls farther than this along a ray are not visible")
+    max_range: float = param(
+        10.0, "m", "walls farther than this along a ray are not visible (as grid.max_depth)"
+    )
     robot_clearance: float = param(
         0.2, "m", "a hypothesis with a wall segment this close to the robot is invalid"
     )
@@ -471,7 +476,9 @@ class FreeSpaceConfig:
     azimuth_step: float = param(0.005, "rad", "width of an azimuth bin of the free-space profile")
     fov_margin: float = param(0.05, "rad", "profile margin beyond the horizontal field of view")
     range_step: float = param(0.05, "m", "range bin of the free-space profile")
-    max_range: float = param(6.0, "m", "points and walls beyond this range are ignored")
+    max_range: float = param(
+        10.0, "m", "points and walls beyond this range are ignored (as grid.max_depth)"
+    )
     min_range: float = param(0.2, "m", "points nearer than this are ignored")
     margin: float = param(0.10, "m", "a point this far behind a wall (perpendicular) is behind it")
     margin_per_m2: float = param(0.006, "m/m^2", "extra margin per squared metre of range (noise)")
