@@ -29,6 +29,21 @@ class GridConfig:
     max_depth: float = param(
         6.0, "m", "depth readings beyond this are treated as no reading (0: keep all)"
     )
+    noisy_depth_ratio: float = param(
+        2.5,
+        "",
+        "a frame whose depth noise (psmscene.noise) is this many times the recent frames' "
+        "does not change the model, and its pose and labels allow for the extra noise (0: off)",
+    )
+    noise_window: int = param(
+        30, "frames", "the recent frames' depth noise is the median over this many of them"
+    )
+    noise_accept_after: int = param(
+        30, "frames", "this many noisy frames in a row: the new noise level becomes the normal"
+    )
+    noise_sigmas: float = param(
+        3.0, "", "in a noisy frame the clutter margins grow by this many times the extra noise"
+    )
 
 
 @dataclass

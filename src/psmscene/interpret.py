@@ -56,6 +56,8 @@ class FrameResult:
     scene_labels: np.ndarray | None = None
     wall_ids: dict[int, int] | None = None  # with the labels: model wall id -> label id - 100
     rgb: np.ndarray | None = None  # (H, W, 3) uint8 colour image, unless stage 1 dropped it
+    noisy: bool = False  # depth far noisier than the recent frames': the model was not changed
+    extra_noise: float = 0.0  # m, that frame's depth noise beyond the recent level
 
     @property
     def model(self) -> PSMHypothesis:
@@ -114,6 +116,8 @@ class Interpreter:
         clutter, and with ``labels`` the label images of the MAP hypothesis (paper III)."""
         if p.repeated and self.last is not None:
             return self._repeat(p, labels)
+        if p.noisy and self.last is not None:
+            return self._noisy(p, labels)
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
@@ -176,6 +180,37 @@ class Interpreter:
         self.last = result
         return result
 
+    def _noisy(self, p: Percept, labels: bool) -> FrameResult:
+        """A frame whose depth is far noisier than the recent frames' (Perception._track):
+        its features would change the model by noise, so the filter, clutter, floor and
+        ceiling are not updated; the model as it stood is labelled at this frame's pose,
+        with the clutter margins grown by the extra noise (``grid.noise_sigmas``)."""
+        last = self.last
+        assert last is not None
+        t = self.clock()
+        result = FrameResult(
+            p.frame.index,
+            p.frame.stem,
+            p.frame.timestamp,
+            p.ground,
+            p.pose,
+            p.world_from_camera,
+            p.features,
+            last.filter,
+            p.profile,
+            dict(p.timings),
+            rgb=p.frame.rgb if p.frame.rgb.size else None,
+            noisy=True,
+            extra_noise=p.extra_noise,
+        )
+        result.timings["hypotheses"] = 0.0
+        if labels:
+            result.plane_labels, result.scene_labels = self.paint(p.frame, result)
+            result.timings["labels"] = self.clock() - t
+        self.frames += 1
+        self.last = result
+        return result
+
     def step(self, frame: Frame, labels: bool = False) -> FrameResult:
         """Process one frame; with ``labels`` also paint labels/plane and labels/scene."""
         return self.interpret(self.perceive(frame), labels)
@@ -209,13 +244,15 @@ class Interpreter:
             c_ok,
             self.cfg.output,
             self.ceiling.height,
+            self.cfg.grid.noise_sigmas * result.extra_noise,
         )
 
     @staticmethod
     def _explained(result: FrameResult) -> tuple[np.ndarray, np.ndarray]:
         terms = result.filter.map_terms
         nv, nc = len(result.features.vertical), len(result.features.point_sets)
-        if terms is None or not result.model.walls:
+        if terms is None or not result.model.walls or result.noisy:
+            # a noisy frame's features were not tested against the model: none is explained
             return np.zeros(nv, dtype=bool), np.zeros(nc, dtype=bool)
         expl = terms.explanation
         return expl.v_explained.astype(bool), expl.c_explained.astype(bool)

@@ -12,6 +12,7 @@ pipelined mode can run it for frame t+1 while stage 2 works on frame t.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -30,6 +31,7 @@ from psmscene.frames import (
 )
 from psmscene.geometry import Pose2, transform_points
 from psmscene.ground import GroundEstimator
+from psmscene.noise import NoiseMonitor, depth_noise
 from psmscene.pose import PoseTracker
 from psmscene.psm.freespace import FreeSpaceProfile, build_profile
 
@@ -43,6 +45,7 @@ class Located:
     valid: np.ndarray  # (h, w) bool: pixels with a depth reading
     ground: GroundPlane
     timings: dict[str, float]  # seconds: backproject, ground
+    noise: float = float("nan")  # typical depth noise, metres (psmscene.noise.depth_noise)
 
 
 @dataclass(slots=True)
@@ -54,6 +57,8 @@ class Tracked:
     world_from_camera: np.ndarray  # (4, 4)
     timings: dict[str, float]  # seconds: backproject, ground, pose
     repeated: bool = False  # the same images as the previous frame: its pose, not tracked
+    noisy: bool = False  # depth far noisier than the recent frames' (Perception._track)
+    extra_noise: float = 0.0  # m, the noisy frame's depth noise beyond the recent level
 
     @property
     def frame(self) -> Frame:
@@ -77,6 +82,8 @@ class Percept:
     floor_xy: np.ndarray  # (N, 2) world map points of the ground seen in this frame
     timings: dict[str, float]
     repeated: bool = False  # the same images as the previous frame (see Perception.track)
+    noisy: bool = False  # depth far noisier than the recent frames' (Perception._track)
+    extra_noise: float = 0.0  # m, the noisy frame's depth noise beyond the recent level
 
 
 class Perception:
@@ -94,6 +101,10 @@ class Perception:
         self._last_tracked: Tracked | None = None
         self._last_input: Frame | None = None  # the frame as given (depth not yet limited)
         self._last_percept: Percept | None = None
+        grid = config.grid
+        self.noise = NoiseMonitor(
+            grid.noisy_depth_ratio, grid.noise_window, grid.noise_accept_after
+        )
 
     def limit_depth(self, frame: Frame) -> Frame:
         """The frame with readings beyond ``grid.max_depth`` set to 0 (no reading)."""
@@ -115,7 +126,8 @@ class Perception:
         timings["backproject"] = t1 - t0
         ground = self.ground.estimate(frame, points)
         timings["ground"] = self.clock() - t1
-        return Located(frame, points, valid, ground, timings)
+        noise = depth_noise(points[..., 2]) if self.cfg.grid.noisy_depth_ratio > 0 else math.nan
+        return Located(frame, points, valid, ground, timings, noise)
 
     def _repeats(self, frame: Frame) -> bool:
         """``frame`` carries exactly the images of the previous frame (a frozen driver)."""
@@ -145,13 +157,18 @@ class Perception:
         return tracked
 
     def _track(self, frame: Frame) -> Tracked:
+        """Locate and track a frame. A frame whose depth is far noisier than the recent
+        frames' (:class:`psmscene.noise.NoiseMonitor`, ``grid.noisy_depth_ratio``) is
+        tracked with its noise allowed for and marked ``noisy`` (the model is not changed
+        by it, :meth:`psmscene.interpret.Interpreter.interpret`)."""
         located = self.locate(frame)
         t2 = self.clock()
-        pose = self.pose.track(located.frame, located.ground, located.points)
+        noisy, excess = self.noise.add(located.noise)
+        pose = self.pose.track(located.frame, located.ground, located.points, excess)
         timings = dict(located.timings)
         timings["pose"] = self.clock() - t2
         world_from_cam = world_from_camera(located.ground, pose.pose)
-        return Tracked(located, pose, world_from_cam, timings)
+        return Tracked(located, pose, world_from_cam, timings, noisy=noisy, extra_noise=excess)
 
     def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
         """Vertical-plane and point-set features of a located frame in the frame given by
@@ -203,6 +220,8 @@ class Perception:
             profile,
             floor_xy,
             timings,
+            noisy=tracked.noisy,
+            extra_noise=tracked.extra_noise,
         )
         self._last_percept = percept
         return percept

@@ -22,7 +22,7 @@ normal turned) and LOST when nothing measured the motion at all.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -160,13 +160,25 @@ def tilt_of_fit(src: np.ndarray, dst: np.ndarray) -> float:
 # --------------------------------------------------------------------------- depth lifting
 
 
+#: The range of 9 normal samples stays below this many sigmas 99 % of the time.
+_RANGE_SIGMAS = 5.0
+#: A correspondence's gate grows by this many sigmas of the depth noise beyond the model.
+_GATE_SIGMAS = 3.0
+
+
 def sample_depth(
-    depth: np.ndarray, uv: np.ndarray, min_depth: float, max_depth: float, edge_ratio: float
+    depth: np.ndarray,
+    uv: np.ndarray,
+    min_depth: float,
+    max_depth: float,
+    edge_ratio: float,
+    noise: float = 0.0,
 ) -> np.ndarray:
     """Bilinear depth at sub-pixel ``uv`` (N, 2); NaN without a reading or on a depth edge.
 
     A track is rejected when any of the 3x3 pixels around it has no reading, or their depth
-    spread exceeds ``edge_ratio`` times the depth (it straddles an occlusion boundary).
+    spread exceeds ``edge_ratio`` times the depth (it straddles an occlusion boundary) plus
+    what depth noise of ``noise`` metres beyond the sensor model spreads 9 readings by.
     """
     h, w = depth.shape
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
@@ -186,7 +198,11 @@ def sample_depth(
     lo = patch.min(axis=1)
     hi = patch.max(axis=1)
     centre = patch[:, 4]
-    ok = (lo >= min_depth) & (hi <= max_depth) & (hi - lo <= edge_ratio * centre)
+    ok = (
+        (lo >= min_depth)
+        & (hi <= max_depth)
+        & (hi - lo <= edge_ratio * centre + _RANGE_SIGMAS * noise)
+    )
     u0 = np.floor(u[idx]).astype(np.intp)
     v0 = np.floor(v[idx]).astype(np.intp)
     fu = u[idx] - u0
@@ -255,6 +271,7 @@ class _Reference:
     target: IcpTarget
     pose: Pose2  # world_from_local of that frame
     timestamp: float  # seconds
+    extra_noise: float = 0.0  # m, its depth noise beyond the sensor model's (track())
 
 
 @dataclass(slots=True)
@@ -266,6 +283,7 @@ class _Current:
     depth: np.ndarray  # (H, W) float32 metres
     local_from_camera: np.ndarray  # 4x4, from this frame's ground plane (paper II-A)
     target: IcpTarget  # this frame's surfaces for ICP
+    extra_noise: float = 0.0  # m, its depth noise beyond the sensor model's (track())
 
 
 @dataclass(slots=True)
@@ -392,8 +410,16 @@ class PoseTracker:
 
     # -- the public step ------------------------------------------------------------------
 
-    def track(self, frame: Frame, ground: GroundPlane, points: np.ndarray) -> PoseEstimate:
-        """Estimate the pose of ``frame`` (paper II-B); never raises on degenerate input."""
+    def track(
+        self, frame: Frame, ground: GroundPlane, points: np.ndarray, extra_noise: float = 0.0
+    ) -> PoseEstimate:
+        """Estimate the pose of ``frame`` (paper II-B); never raises on degenerate input.
+
+        ``extra_noise`` (metres) is this frame's depth noise beyond the sensor model
+        (``depth_sigma``, ``depth_sigma_per_m2``), for a frame far noisier than the recent
+        ones (:class:`psmscene.noise.NoiseMonitor`): its depth-edge test, track weights,
+        RANSAC gate and ICP weights allow for it, and so do those of the next frame tracked
+        from it."""
         cfg = self.cfg
         grey = self._grey(frame)
         depth = np.asarray(frame.depth, dtype=np.float32)
@@ -428,7 +454,7 @@ class PoseTracker:
             estimate = PoseEstimate(pose, motion, predicted=True, quality=PoseQuality.LOST)
             self._advance(motion, pose, True)
         else:
-            cur = _Current(frame, grey, depth, local_from_camera, target)
+            cur = _Current(frame, grey, depth, local_from_camera, target, extra_noise)
             estimate = self._estimate(cur, ref)
             if normal_change > cfg.poor_normal_change and estimate.quality == PoseQuality.GOOD:
                 estimate.quality = PoseQuality.POOR
@@ -436,7 +462,14 @@ class PoseTracker:
         if bool((grid_depth > 0).any()):
             corners = self._corners(grey, depth)
             self._ref = _Reference(
-                grey, corners, depth, frame.camera, target, self._pose, float(frame.timestamp)
+                grey,
+                corners,
+                depth,
+                frame.camera,
+                target,
+                self._pose,
+                float(frame.timestamp),
+                extra_noise,
             )
         return estimate
 
@@ -467,16 +500,19 @@ class PoseTracker:
     ) -> _Matches:
         """Lift matched pixels (ref, current) to both local frames and RANSAC a 3-DoF fit."""
         cfg = self.cfg
-        z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
-        z1 = sample_depth(cur.depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio)
+        e0, e1 = ref.extra_noise, cur.extra_noise
+        z0 = sample_depth(ref.depth, uv0, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio, e0)
+        z1 = sample_depth(cur.depth, uv1, cfg.min_depth, cfg.max_depth, cfg.depth_edge_ratio, e1)
         ok = np.isfinite(z0) & np.isfinite(z1)
         uv0, uv1, z0, z1 = uv0[ok], uv1[ok], z0[ok], z1[ok]
         dst = to_local(lift(uv0, z0, ref.camera), ref.target.local_from_camera)
         src = to_local(lift(uv1, z1, cur.frame.camera), cur.local_from_camera)
-        sig0, sig1 = self._sigma_z(z0), self._sigma_z(z1)
+        sig0 = np.hypot(self._sigma_z(z0), e0)
+        sig1 = np.hypot(self._sigma_z(z1), e1)
         fit = None
         if len(src) >= 2:
             thresholds = cfg.ransac_threshold + cfg.ransac_threshold_per_m2 * (z0**2 + z1**2) / 2
+            thresholds = thresholds + _GATE_SIGMAS * math.hypot(e0, e1)
             fit = ransac_rigid_2d(
                 src,
                 dst,
@@ -604,7 +640,11 @@ class PoseTracker:
             source, source_depth = np.empty((0, 3)), np.empty(0)
         else:
             source, source_depth = source_points(cur.target, cfg.icp_points)
-        result = refine_3dof(source, source_depth, ref.target, initial, self._icp, tracks)
+        icp = self._icp
+        extra = max(ref.extra_noise, cur.extra_noise)
+        if extra > 0:  # a noisy frame: its ICP residuals are that much noisier
+            icp = replace(icp, depth_sigma=icp.depth_sigma + extra)
+        result = refine_3dof(source, source_depth, ref.target, initial, icp, tracks)
         delta_ref = result.delta if result.refined else initial
         if not self._plausible(delta_ref, dt):
             delta_ref, implausible = initial, True

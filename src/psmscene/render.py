@@ -260,23 +260,28 @@ def label_images(
     c_explained: np.ndarray,
     cfg: OutputConfig,
     ceiling_height: float | None = None,
+    extra_margin: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(labels/plane, labels/scene) at full resolution (uint16). With ``ceiling_height``
-    (the model's ceiling, psm.ceiling), observations on the ceiling are labelled 3 in both."""
+    (the model's ceiling, psm.ceiling), observations on the ceiling are labelled 3 in both.
+    ``extra_margin`` (metres) is added to the clutter margins in front of the model and above
+    its floor: a frame whose depth is noisier than the sensor model's (issue 11)."""
     valid = depth > 0
     plane = projection.labels.copy()
     plane[~valid] = UNLABELLED
     candidates = upsample(
         unexplained_pixels(features, v_explained, c_explained), features.stride, depth.shape
     )
-    margin = cfg.clutter_margin + cfg.clutter_margin_per_m2 * depth * depth
+    margin = cfg.clutter_margin + cfg.clutter_margin_per_m2 * depth * depth + extra_margin
     in_front = depth < projection.depth - margin
     clutter = candidates & valid & in_front
     if projection.height_rate is not None:
         # where the model sees floor, an observation clearly above it is clutter (the feet
         # of furniture, the bottom of a box), whatever the feature stage made of it
         height = projection.origin_height + depth * projection.height_rate
-        above = height > cfg.clutter_height + cfg.clutter_height_per_m2 * depth * depth
+        above = (
+            height > cfg.clutter_height + cfg.clutter_height_per_m2 * depth * depth + extra_margin
+        )
         clutter |= valid & (plane == GROUND) & above
     scene = plane.copy()
     scene[clutter] = CLUTTER
