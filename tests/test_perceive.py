@@ -61,3 +61,36 @@ def test_a_frozen_frame_keeps_the_previous_pose_and_model() -> None:
     off = Interpreter(cfg)
     naive = [off.step(f) for f in frozen]
     assert naive[5].filter is not naive[3].filter
+
+
+def test_a_burst_of_depth_noise_does_not_change_the_model() -> None:
+    from dataclasses import replace
+
+    from psmscene.interpret import Interpreter
+
+    seq = cached_scene("corner", seed=0, frames=30)
+    frames = list(itertools.takewhile(lambda f: f.index < 12, open_sequence(seq)))
+    rng = np.random.default_rng(0)
+
+    def noisy(f):  # 5 cm of depth noise, as a failing sensor would give
+        d = f.depth + rng.normal(0.0, 0.05, f.depth.shape).astype(np.float32)
+        return replace(f, depth=np.where(f.depth > 0, np.maximum(d, 0.01), 0).astype(np.float32))
+
+    burst = [noisy(f) if 5 <= f.index <= 8 else f for f in frames]
+    clean = [c.pose.pose for c in map(Interpreter(Config()).step, frames)]
+    interp = Interpreter(Config())
+    got = [interp.step(f, labels=f.index == 6) for f in burst]
+    assert [r.noisy for r in got] == [5 <= i <= 8 for i in range(12)]
+    for i in range(5, 9):
+        assert got[i].filter is got[4].filter  # the model is not changed by a noisy frame
+        assert got[i].extra_noise > 0.03
+    labels = got[6].scene_labels
+    assert labels is not None and (labels == 1).any() and (labels >= 100).any()
+    for i in range(5, 12):  # the poses, tracked with the noise allowed for, stay on course
+        a, b = got[i].pose.pose, clean[i]
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.03 and abs(a.theta - b.theta) < 0.02
+    assert got[9].filter is not got[4].filter  # the next clean frame steps the filter
+    cfg = Config()
+    cfg.grid.noisy_depth_ratio = 0.0  # off: every frame steps the filter
+    off = Interpreter(cfg)
+    assert not any(off.step(f).noisy for f in burst)

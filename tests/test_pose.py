@@ -256,3 +256,15 @@ def test_random_input_never_raises() -> None:
         est = tracker.track(frame, ground, pts)
         assert est.quality in tuple(PoseQuality)
         assert all(math.isfinite(v) for v in (est.pose.x, est.pose.y, est.pose.theta))
+
+
+def test_sample_depth_allows_for_extra_noise_on_the_edge_test() -> None:
+    rng = np.random.default_rng(1)
+    depth = (2.0 + rng.normal(0.0, 0.05, (40, 40))).astype(np.float32)  # 5 cm noise, flat
+    uv = np.array([[10.0 + k, 20.0] for k in range(20)])
+    plain = sample_depth(depth, uv, 0.3, 8.0, 0.03)
+    allowed = sample_depth(depth, uv, 0.3, 8.0, 0.03, noise=0.05)
+    assert np.isnan(plain).mean() > 0.5  # taken for depth edges without the allowance
+    assert np.isfinite(allowed).all() and np.abs(allowed - 2.0).max() < 0.2
+    depth[:, 20:] = 4.0  # a real edge (2 m) is still one
+    assert np.isnan(sample_depth(depth, np.array([[20.0, 20.0]]), 0.3, 8.0, 0.03, 0.05)).all()

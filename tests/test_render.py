@@ -116,6 +116,11 @@ def test_observations_above_the_floor_are_clutter() -> None:
     assert (plane[rows, cols] == GROUND).all()
     assert (scene[rows, cols] == CLUTTER).all()
     assert (scene[430:, :] == GROUND).mean() > 0.99  # the floor itself stays floor
+    # in a frame whose depth is 10 cm noisier than the sensor model, 5 cm is within the noise
+    plane, scene = label_images(
+        proj, depth, feats, np.zeros(0, bool), np.zeros(0, bool), OutputConfig(), None, 0.1
+    )
+    assert (scene[rows, cols] == GROUND).all()
 
 
 def _project_model_arrays(h, world_from_camera, camera, stride=1, observed_depth=None, margin=0.1):

@@ -64,7 +64,8 @@ class NoiseMonitor:
             self._noisy_run.append(noise)
             if len(self._noisy_run) < self.accept_after:
                 return True, math.sqrt(max(noise * noise - level * level, 0.0))
-            self._recent = self._noisy_run[-self.window :]
+            self._recent, self._noisy_run = self._noisy_run[-self.window :], []
+            return False, 0.0
         self._noisy_run = []
         self._recent = [*self._recent, noise][-self.window :]
         return False, 0.0

@@ -1,0 +1,55 @@
+"""noise: a frame's depth noise from the second difference of inverse depth (issue 11)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from psmscene.camera import backproject
+from psmscene.frames import CameraIntrinsics
+from psmscene.noise import NoiseMonitor, depth_noise
+
+CAM = CameraIntrinsics(160, 120, 130.0, 130.0, 79.5, 59.5)
+
+
+def _wall_depth(distance: float = 2.0) -> np.ndarray:
+    """Depth of a plane slanted across the view (not fronto-parallel: 1/z linear in u, v)."""
+    v, u = np.mgrid[0 : CAM.height, 0 : CAM.width].astype(np.float64)
+    inv = (1.0 + 0.3 * (u - CAM.cx) / CAM.fx + 0.2 * (v - CAM.cy) / CAM.fy) / distance
+    return (1.0 / inv).astype(np.float32)
+
+
+def test_a_plane_without_noise_has_none_and_added_noise_is_measured() -> None:
+    z = _wall_depth()
+    assert depth_noise(z) < 1e-5
+    rng = np.random.default_rng(0)
+    for sigma in (0.005, 0.02, 0.05):
+        noisy = (z + rng.normal(0.0, sigma, z.shape)).astype(np.float32)
+        assert abs(depth_noise(noisy) - sigma) < 0.15 * sigma
+
+
+def test_edges_holes_and_empty_frames() -> None:
+    z = _wall_depth()
+    z[:, 80:] = 4.0  # a depth edge: a minority of the triples, the median ignores it
+    z[::7] = 0.0  # rows without readings are skipped
+    assert depth_noise(z) < 1e-4
+    assert math.isnan(depth_noise(np.zeros((50, 50), np.float32)))
+    pts = backproject(_wall_depth(), CAM, 2)  # the working grid works the same way
+    assert depth_noise(pts[..., 2]) < 1e-5
+
+
+def test_the_monitor_flags_a_burst_and_accepts_a_lasting_change() -> None:
+    m = NoiseMonitor(ratio=2.5, window=10, accept_after=5)
+    assert m.add(math.nan) == (False, 0.0)  # nothing to judge by
+    for _ in range(10):
+        assert m.add(0.01) == (False, 0.0)
+    noisy, extra = m.add(0.05)
+    assert noisy and math.isclose(extra, math.sqrt(0.05**2 - 0.01**2))
+    assert m.level == 0.01  # a noisy frame does not move the recent level
+    assert m.add(0.012)[0] is False  # ordinary variation
+    for _ in range(4):
+        assert m.add(0.05)[0]
+    assert m.add(0.05) == (False, 0.0)  # the 5th in a row: the new normal
+    assert m.level == 0.05
+    assert NoiseMonitor(0.0, 10, 5).add(1.0) == (False, 0.0)  # ratio 0: off
