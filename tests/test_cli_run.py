@@ -169,6 +169,24 @@ def test_summary_names_unpaired_and_unreadable_frames(
     assert doc["frames"] == 4 and doc["skipped_frames"] == 1
 
 
+def test_summary_counts_frames_with_far_noisier_depth(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import cv2
+
+    seq = _copy_scene(tmp_path, frames=12)
+    scale = json.loads((seq / "camera.json").read_text())["depth_scale"]
+    rng = np.random.default_rng(0)
+    files = sorted((seq / "depth").iterdir())
+    for f in files[6:8]:  # a two-frame burst of 5 cm depth noise
+        raw = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+        noisy = np.clip(raw + rng.normal(0.0, 0.05 * scale, raw.shape), 1, 65535)
+        cv2.imwrite(str(f), np.where(raw > 0, noisy, 0).round().astype(np.uint16))
+    assert main(["run", str(seq), "--out", str(tmp_path / "out"), "--no-overlays"]) == 0
+    summary = capsys.readouterr().out
+    assert "depth         2 frames far noisier than the recent ones" in summary
+
+
 # imported by none of a run's stages: each costs start-up time (issue 13)
 NOT_IMPORTED_BY_RUN = (
     "matplotlib",

@@ -8,9 +8,10 @@ import numpy as np
 
 from psmscene.camera import backproject
 from psmscene.frames import CameraIntrinsics
-from psmscene.noise import NoiseMonitor, depth_noise
+from psmscene.noise import DepthNoise, NoiseMonitor, depth_noise
 
 CAM = CameraIntrinsics(160, 120, 130.0, 130.0, 79.5, 59.5)
+S0, S2 = 0.0012, 0.0019  # the pose section's sensor model
 
 
 def _wall_depth(distance: float = 2.0) -> np.ndarray:
@@ -22,34 +23,45 @@ def _wall_depth(distance: float = 2.0) -> np.ndarray:
 
 def test_a_plane_without_noise_has_none_and_added_noise_is_measured() -> None:
     z = _wall_depth()
-    assert depth_noise(z) < 1e-5
+    assert depth_noise(z, S0, S2).metres < 1e-5
     rng = np.random.default_rng(0)
     for sigma in (0.005, 0.02, 0.05):
         noisy = (z + rng.normal(0.0, sigma, z.shape)).astype(np.float32)
-        assert abs(depth_noise(noisy) - sigma) < 0.15 * sigma
+        assert abs(depth_noise(noisy, S0, S2).metres - sigma) < 0.15 * sigma
+
+
+def test_relative_noise_does_not_depend_on_the_distances_in_view() -> None:
+    rng = np.random.default_rng(1)
+    got = []
+    for distance in (1.0, 4.0):  # a sensor that follows the model, near and far
+        z = _wall_depth(distance).astype(np.float64)
+        z += rng.normal(0.0, 1.0, z.shape) * (S0 + S2 * z * z)
+        got.append(depth_noise(z, S0, S2))
+    assert got[1].metres > 4 * got[0].metres  # the noise in metres grows with distance
+    assert all(abs(n.relative - 1.0) < 0.1 for n in got)  # relative to the model it does not
 
 
 def test_edges_holes_and_empty_frames() -> None:
     z = _wall_depth()
     z[:, 80:] = 4.0  # a depth edge: a minority of the triples, the median ignores it
     z[::7] = 0.0  # rows without readings are skipped
-    assert depth_noise(z) < 1e-4
-    assert math.isnan(depth_noise(np.zeros((50, 50), np.float32)))
+    assert depth_noise(z, S0, S2).metres < 1e-4
+    assert math.isnan(depth_noise(np.zeros((50, 50), np.float32), S0, S2).relative)
     pts = backproject(_wall_depth(), CAM, 2)  # the working grid works the same way
-    assert depth_noise(pts[..., 2]) < 1e-5
+    assert depth_noise(pts[..., 2], S0, S2).metres < 1e-5
 
 
 def test_the_monitor_flags_a_burst_and_accepts_a_lasting_change() -> None:
     m = NoiseMonitor(ratio=2.5, window=10, accept_after=5)
-    assert m.add(math.nan) == (False, 0.0)  # nothing to judge by
+    assert m.add(DepthNoise(math.nan, math.nan)) == (False, 0.0)  # nothing to judge by
     for _ in range(10):
-        assert m.add(0.01) == (False, 0.0)
-    noisy, extra = m.add(0.05)
-    assert noisy and math.isclose(extra, math.sqrt(0.05**2 - 0.01**2))
-    assert m.level == 0.01  # a noisy frame does not move the recent level
-    assert m.add(0.012)[0] is False  # ordinary variation
+        assert m.add(DepthNoise(0.01, 1.0)) == (False, 0.0)
+    noisy, extra = m.add(DepthNoise(0.05, 5.0))
+    assert noisy and math.isclose(extra, 0.05 * math.sqrt(1 - 0.2**2))
+    assert m.level == 1.0  # a noisy frame does not move the recent level
+    assert m.add(DepthNoise(0.03, 1.2))[0] is False  # ordinary variation
     for _ in range(4):
-        assert m.add(0.05)[0]
-    assert m.add(0.05) == (False, 0.0)  # the 5th in a row: the new normal
-    assert m.level == 0.05
-    assert NoiseMonitor(0.0, 10, 5).add(1.0) == (False, 0.0)  # ratio 0: off
+        assert m.add(DepthNoise(0.05, 5.0))[0]
+    assert m.add(DepthNoise(0.05, 5.0)) == (False, 0.0)  # the 5th in a row: the new normal
+    assert m.level == 5.0
+    assert NoiseMonitor(0.0, 10, 5).add(DepthNoise(1.0, 100.0)) == (False, 0.0)  # 0: off

@@ -1,17 +1,21 @@
-"""How noisy a frame's depth is, relative to the sensor model (issue 11).
+"""How noisy a frame's depth is, in metres and relative to the sensor model (issue 11).
 
 On any plane not through the camera centre the inverse depth is linear in the image
 coordinates, so its second difference along a row is zero; what is left is noise. A depth
 error e at depth z is an inverse-depth error e / z^2, and the second difference of three
-independent readings has sqrt(6) times their noise. :func:`depth_noise` is the robust
+independent readings has sqrt(6) times their noise. :func:`depth_noise` gives the robust
 (median absolute) scale of ``d2(1/z) * z^2 / sqrt(6)`` over the pixels where the three
-readings exist: the typical depth noise of the frame in metres. Depth edges and creases
-are a minority of the pixels, so the median is not moved by them.
+readings exist (the typical depth noise of the frame, metres) and the same scale of that
+residual over the sensor model's ``sigma(z) = sigma0 + sigma_per_m2 z^2`` (about 1 for a
+sensor that follows the model, whatever the distances in view: a frame is judged noisy by
+this one, so a turn from a near wall to a far corridor is not taken for noise). Depth edges
+and creases are a minority of the pixels, so the medians are not moved by them.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,28 +23,41 @@ import numpy as np
 _MAD_NORMAL = 0.6744897501960817
 
 
-def depth_noise(z: np.ndarray, min_pixels: int = 100) -> float:
-    """The typical depth noise of a frame, metres (module doc).
+@dataclass(frozen=True, slots=True)
+class DepthNoise:
+    """The depth noise of a frame (module doc); NaN when there was nothing to judge by."""
 
-    ``z`` is an (h, w) depth grid in metres, 0 where there is no reading. NaN when fewer than
-    ``min_pixels`` triples of neighbouring readings exist (nothing to judge by)."""
+    metres: float
+    relative: float  # in units of the sensor model sigma(z)
+
+
+def depth_noise(
+    z: np.ndarray, sigma0: float, sigma_per_m2: float, min_pixels: int = 100
+) -> DepthNoise:
+    """The typical depth noise of a frame, metres and relative to ``sigma0 + sigma_per_m2
+    z^2`` (module doc). ``z`` is an (h, w) depth grid in metres, 0 where there is no
+    reading; NaN when fewer than ``min_pixels`` triples of neighbouring readings exist."""
     z = np.asarray(z, dtype=np.float64)
     left, mid, right = z[:, :-2], z[:, 1:-1], z[:, 2:]
     ok = (left > 0) & (mid > 0) & (right > 0)
     if int(np.count_nonzero(ok)) < min_pixels:
-        return math.nan
+        return DepthNoise(math.nan, math.nan)
     zm = mid[ok]
-    d2 = (1.0 / left[ok] - 2.0 / zm + 1.0 / right[ok]) * zm * zm
-    return float(np.median(np.abs(d2)) / (_MAD_NORMAL * math.sqrt(6.0)))
+    d2 = np.abs((1.0 / left[ok] - 2.0 / zm + 1.0 / right[ok]) * zm * zm)
+    scale = _MAD_NORMAL * math.sqrt(6.0)
+    return DepthNoise(
+        float(np.median(d2)) / scale,
+        float(np.median(d2 / (sigma0 + sigma_per_m2 * zm * zm))) / scale,
+    )
 
 
 class NoiseMonitor:
     """Flags frames whose depth is far noisier than the recent frames' (issue 11).
 
-    ``ratio`` is how many times the recent level a frame's noise must be to be *noisy*
-    (0: never); the recent level is the median over the last ``window`` frames that were
-    not noisy. ``accept_after`` noisy frames in a row make the new level the normal one (the
-    sensor or the scene changed for good, not a burst)."""
+    ``ratio`` is how many times the recent level a frame's relative noise (in units of the
+    sensor model) must be to be *noisy* (0: never); the recent level is the median over the
+    last ``window`` frames that were not noisy. ``accept_after`` noisy frames in a row make
+    the new level the normal one (the sensor changed for good, not a burst)."""
 
     def __init__(self, ratio: float, window: int, accept_after: int) -> None:
         self.ratio = ratio
@@ -51,21 +68,24 @@ class NoiseMonitor:
 
     @property
     def level(self) -> float:
-        """The recent frames' depth noise, metres (NaN before any frame)."""
+        """The recent frames' relative depth noise (NaN before any frame)."""
         return float(np.median(self._recent)) if self._recent else math.nan
 
-    def add(self, noise: float) -> tuple[bool, float]:
-        """Judge a frame of depth noise ``noise`` (metres): (noisy, its noise beyond the
-        recent level in metres, 0 unless noisy)."""
-        if not math.isfinite(noise):
+    def add(self, noise: DepthNoise) -> tuple[bool, float]:
+        """Judge a frame: (noisy, its depth noise beyond the recent level in metres, 0 unless
+        noisy): of the frame's ``noise.metres``, the part beyond what the recent level
+        accounts for, ``metres * sqrt(1 - (level / relative)^2)``."""
+        rel = noise.relative
+        if not math.isfinite(rel):
             return False, 0.0
         level = self.level
-        if self.ratio > 0 and math.isfinite(level) and noise > self.ratio * level:
-            self._noisy_run.append(noise)
+        if self.ratio > 0 and math.isfinite(level) and rel > self.ratio * level:
+            self._noisy_run.append(rel)
             if len(self._noisy_run) < self.accept_after:
-                return True, math.sqrt(max(noise * noise - level * level, 0.0))
+                metres = noise.metres if math.isfinite(noise.metres) else 0.0
+                return True, metres * math.sqrt(max(1.0 - (level / rel) ** 2, 0.0))
             self._recent, self._noisy_run = self._noisy_run[-self.window :], []
             return False, 0.0
         self._noisy_run = []
-        self._recent = [*self._recent, noise][-self.window :]
+        self._recent = [*self._recent, rel][-self.window :]
         return False, 0.0

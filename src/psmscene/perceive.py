@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from psmscene.frames import (
 )
 from psmscene.geometry import Pose2, transform_points
 from psmscene.ground import GroundEstimator
-from psmscene.noise import NoiseMonitor, depth_noise
+from psmscene.noise import DepthNoise, NoiseMonitor, depth_noise
 from psmscene.pose import PoseTracker
 from psmscene.psm.freespace import FreeSpaceProfile, build_profile
 
@@ -45,7 +45,7 @@ class Located:
     valid: np.ndarray  # (h, w) bool: pixels with a depth reading
     ground: GroundPlane
     timings: dict[str, float]  # seconds: backproject, ground
-    noise: float = float("nan")  # typical depth noise, metres (psmscene.noise.depth_noise)
+    noise: DepthNoise = field(default_factory=lambda: DepthNoise(math.nan, math.nan))
 
 
 @dataclass(slots=True)
@@ -126,7 +126,12 @@ class Perception:
         timings["backproject"] = t1 - t0
         ground = self.ground.estimate(frame, points)
         timings["ground"] = self.clock() - t1
-        noise = depth_noise(points[..., 2]) if self.cfg.grid.noisy_depth_ratio > 0 else math.nan
+        pc = self.cfg.pose
+        noise = (
+            depth_noise(points[..., 2], pc.depth_sigma, pc.depth_sigma_per_m2)
+            if self.cfg.grid.noisy_depth_ratio > 0
+            else DepthNoise(math.nan, math.nan)
+        )
         return Located(frame, points, valid, ground, timings, noise)
 
     def _repeats(self, frame: Frame) -> bool:

@@ -269,6 +269,11 @@ def format_summary(
         f"  pose          {rec.poor_poses} poor frames, {rec.predicted_poses} predicted, "
         f"{rec.ground_fallbacks} ground fall-backs",
     ]
+    if rec.noisy_frames:
+        lines.append(
+            f"  depth         {rec.noisy_frames} frames far noisier than the recent ones "
+            "(tracked allowing for it; the model not changed by them)"
+        )
     metrics = rec.metrics
     if metrics is not None:
         ate = "n/a" if metrics.ate_rmse is None else f"{100 * metrics.ate_rmse:.1f} cm"

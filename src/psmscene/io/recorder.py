@@ -113,6 +113,7 @@ class Recording:
     ground_fallbacks: int  # frames that used the filtered ground plane
     clutter_points: int  # voxels in all clutter regions
     metrics: Metrics | None = None  # when a Truth was given
+    noisy_frames: int = 0  # frames whose depth was far noisier than the recent frames'
 
 
 @dataclass(slots=True)
@@ -124,6 +125,7 @@ class _Track:
     poor: int = 0
     predicted: int = 0
     fallbacks: int = 0
+    noisy: int = 0
 
 
 class Recorder:
@@ -165,6 +167,7 @@ class Recorder:
         t.poor += result.pose.quality != PoseQuality.GOOD
         t.predicted += result.pose.predicted
         t.fallbacks += not result.ground.measured
+        t.noisy += result.noisy
         if result.plane_labels is not None and result.scene_labels is not None:
             for kind, image in (("plane", result.plane_labels), ("scene", result.scene_labels)):
                 rel = Path("labels") / kind / f"{result.stem}.png"
@@ -214,6 +217,7 @@ class Recorder:
             t.fallbacks,
             len(clutter_pts),
             metrics,
+            t.noisy,
         )
 
     def _draw_map(self, final: Interpretation) -> np.ndarray:
