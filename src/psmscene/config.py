@@ -44,6 +44,16 @@ class GridConfig:
     noise_sigmas: float = param(
         3.0, "", "in a noisy frame the clutter margins grow by this many times the extra noise"
     )
+    sync_window: int = param(
+        30,
+        "frames",
+        "colour and depth out of step (psmscene.sync): the last this many frames' votes for "
+        "the depth image whose edges lie on the colour edges decide the lag (0: off)",
+    )
+    sync_min_votes: int = param(15, "", "a lag needs at least this many of those votes")
+    sync_ratio: float = param(
+        2.0, "", "and this many times the votes of the lag in use, to replace it"
+    )
 
 
 @dataclass

@@ -28,6 +28,7 @@ from psmscene.io.recorder import Recorder, Recording, Truth
 from psmscene.io.sources import FrameSource, add_source_options, open_source, options_from_args
 from psmscene.io.tum_lists import ASSOCIATION_MAX_DIFF
 from psmscene.presets import PRESETS, apply_preset
+from psmscene.sync import realign
 
 if TYPE_CHECKING:
     from psmscene.rerun_view import RerunLogger
@@ -105,6 +106,7 @@ def _results(
     ``pipelined``; identical results)."""
     every = cfg.output.label_every
     frames: Iterator[Frame] = itertools.takewhile(lambda f: f.index < total, seq)
+    frames = realign(frames, cfg.grid)
     if viz is not None:
         frames = viz.watch(frames)
     if pipelined:
