@@ -32,6 +32,31 @@ class GridConfig:
         "depth readings beyond this are treated as no reading (0: keep all); the far end of "
         "what Kinect-class sensors return, so far walls of a hall are seen",
     )
+    noisy_depth_ratio: float = param(
+        2.5,
+        "",
+        "a frame whose depth noise (psmscene.noise) is this many times the recent frames' "
+        "does not change the model, and its pose and labels allow for the extra noise (0: off)",
+    )
+    noise_window: int = param(
+        30, "frames", "the recent frames' depth noise is the median over this many of them"
+    )
+    noise_accept_after: int = param(
+        30, "frames", "this many noisy frames in a row: the new noise level becomes the normal"
+    )
+    noise_sigmas: float = param(
+        3.0, "", "in a noisy frame the clutter margins grow by this many times the extra noise"
+    )
+    sync_window: int = param(
+        30,
+        "frames",
+        "colour and depth out of step (psmscene.sync): the last this many frames' votes for "
+        "the depth image whose edges lie on the colour edges decide the lag (0: off)",
+    )
+    sync_min_votes: int = param(15, "", "a lag needs at least this many of those votes")
+    sync_ratio: float = param(
+        2.0, "", "and this many times the votes of the lag in use, to replace it"
+    )
 
 
 @dataclass
