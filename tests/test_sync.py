@@ -43,11 +43,14 @@ def test_depth_one_frame_late_is_paired_with_its_colour_image() -> None:
     frames = _frames()
     # the driver lists the depth image of frame i + 1 with colour image i
     late = [replace(f, depth=frames[i + 1].depth) for i, f in enumerate(frames[:-1])]
-    out = list(realign(late, GridConfig()))
+    changes: list[tuple[int, int]] = []
+    out = list(realign(late, GridConfig(), changes))
     assert [f.stem for f in out] == [f.stem for f in late]  # every frame, in order
     fixed = [i for i, f in enumerate(out) if np.array_equal(f.depth, frames[i].depth)]
     assert fixed and fixed == list(range(fixed[0], len(out)))  # from the decision on
     assert fixed[0] <= 52
+    # the switch is reported (the run summary says so): one change, to the previous slot
+    assert changes == [(out[fixed[0]].index, -1)]
     # in step: unchanged; and a frozen camera (the same images) gives no evidence
     assert all(a is b for a, b in zip(realign(frames, GridConfig()), frames, strict=True))
     frozen = [replace(frames[3], index=f.index, stem=f.stem) for f in frames]

@@ -100,9 +100,13 @@ class LagVotes:
         return self.lag
 
 
-def realign(frames: Iterable[Frame], cfg: GridConfig) -> Iterator[Frame]:
+def realign(
+    frames: Iterable[Frame], cfg: GridConfig, changes: list[tuple[int, int]] | None = None
+) -> Iterator[Frame]:
     """The frames with each colour image paired with the depth image the stream's lag
-    names (module doc); unchanged while the lag is 0, and with ``grid.sync_window`` 0."""
+    names (module doc); unchanged while the lag is 0, and with ``grid.sync_window`` 0.
+    ``changes`` (if given) collects (frame index, new lag) each time the lag changes, so
+    the run can say so."""
     if cfg.sync_window <= 0:
         yield from frames
         return
@@ -112,10 +116,10 @@ def realign(frames: Iterable[Frame], cfg: GridConfig) -> Iterator[Frame]:
     for frame in frames:
         nxt = (frame, depth_edges(frame.depth))
         if cur is not None:
-            yield _emit(prev, cur, nxt, votes)
+            yield _emit(prev, cur, nxt, votes, changes)
         prev, cur = cur, nxt
     if cur is not None:
-        yield _emit(prev, cur, None, votes)
+        yield _emit(prev, cur, None, votes, changes)
 
 
 def _emit(
@@ -123,6 +127,7 @@ def _emit(
     cur: tuple[Frame, np.ndarray],
     nxt: tuple[Frame, np.ndarray] | None,
     votes: LagVotes,
+    changes: list[tuple[int, int]] | None = None,
 ) -> Frame:
     frame = cur[0]
     # neighbours only when they are the adjacent frames of the same camera
@@ -132,7 +137,10 @@ def _emit(
     after = after if after is not None and after[0].camera == frame.camera else None
     if before is not None and after is not None:
         grad = colour_gradient(frame.rgb)
+        lag = votes.lag
         votes.add(vote([alignment(grad, x[1]) for x in (before, cur, after)]))
+        if changes is not None and votes.lag != lag:
+            changes.append((frame.index, votes.lag))
     partner = {-1: before, 0: cur, 1: after}[votes.lag]
     if partner is None or partner is cur:
         return frame

@@ -6,7 +6,7 @@ import argparse
 import itertools
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -101,12 +101,14 @@ def _results(
     pipelined: bool = False,
     viz: RerunLogger | None = None,
     video: bool = False,
+    lag_changes: list[tuple[int, int]] | None = None,
 ) -> tuple[Interpreter, Iterator[FrameResult]]:
     """The interpreter and its results over the first ``total`` frames (two cores with
-    ``pipelined``; identical results)."""
+    ``pipelined``; identical results); ``lag_changes`` collects the colour / depth pairing
+    changes (psmscene.sync)."""
     every = cfg.output.label_every
     frames: Iterator[Frame] = itertools.takewhile(lambda f: f.index < total, seq)
-    frames = realign(frames, cfg.grid)
+    frames = realign(frames, cfg.grid, lag_changes)
     if viz is not None:
         frames = viz.watch(frames)
     if pipelined:
@@ -132,6 +134,7 @@ class SequenceRun:
     final: Interpretation
     elapsed: float
     skipped: list[tuple[str, str]]
+    lag_changes: list[tuple[int, int]] = field(default_factory=list)  # (frame, depth lag)
 
 
 def run_sequence(
@@ -151,7 +154,8 @@ def run_sequence(
     total = len(seq) if total is None else min(len(seq), total)
     recorder = Recorder(out, cfg, seq.path.name, video, getattr(seq, "rate", None))
     start = time.perf_counter()
-    interp, results = _results(seq, cfg, total, pipelined, viz, video is not None)
+    lag_changes: list[tuple[int, int]] = []
+    interp, results = _results(seq, cfg, total, pipelined, viz, video is not None, lag_changes)
     seen: set[int] = set()
     for result in results:
         recorder.add(result)
@@ -170,7 +174,7 @@ def run_sequence(
     recording = recorder.close(final, len(skipped), truth)
     if viz is not None:
         viz.close(final)
-    return SequenceRun(recording, final, elapsed, skipped)
+    return SequenceRun(recording, final, elapsed, skipped, lag_changes)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -193,7 +197,7 @@ def execute(args: argparse.Namespace, cfg: Config, seq: FrameSource) -> int:
         r = run_sequence(seq, args.out, cfg, total, args.pipelined, advance, video, viz)
     recording, final, elapsed, skipped = r.recording, r.final, r.elapsed, r.skipped
     if not args.quiet:
-        print(format_summary(seq, recording, final, elapsed, skipped))
+        print(format_summary(seq, recording, final, elapsed, skipped, r.lag_changes))
     return 0
 
 
@@ -252,6 +256,7 @@ def format_summary(
     final: Interpretation,
     elapsed: float,
     skipped: list[tuple[str, str]] | None = None,
+    lag_changes: list[tuple[int, int]] | None = None,
 ) -> str:
     """The report printed at the end of ``psmscene run``."""
     out = rec.out_dir
@@ -271,6 +276,13 @@ def format_summary(
         f"  pose          {rec.poor_poses} poor frames, {rec.predicted_poses} predicted, "
         f"{rec.ground_fallbacks} ground fall-backs",
     ]
+    for index, lag in lag_changes or []:
+        which = {-1: "the previous", 0: "its own", 1: "the next"}[lag]
+        lines.append(
+            f"  pairing       from frame {index} each colour image takes the depth image "
+            f"listed with {which} colour frame (the images show the streams out of step; "
+            "grid.sync_window = 0 turns this off)"
+        )
     if rec.noisy_frames:
         lines.append(
             f"  depth         {rec.noisy_frames} frames far noisier than the recent ones "
