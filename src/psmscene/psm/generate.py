@@ -425,33 +425,35 @@ def stacked_walls(
         off = signed_distance(a.alpha, a.d, ends_b) * math.copysign(1.0, sa)
         if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
             continue
+        sep = float(np.mean(off))
+        if abs(sep) >= g.min_wall_separation or not (sep < 0 or sep < abs(sa)):
+            continue  # too far apart, or b beyond the camera: neither stands in front
         # extents, open where an end is indefinite (the wall may go on behind clutter), up to
         # where the camera sees through the line
         tb = along_line(a.alpha, a.d, ends_b)
         same = bool(tb[0] <= tb[1])
-        b_start, b_end = _open_limits(b, profile, fs)
-        b_first = (
-            _on_line_of(a, b, b_start, same)
-            if b.segments[0].start.type is EndpointType.INDEFINITE
-            else None
+        b_open = (
+            b.segments[0].start.type is EndpointType.INDEFINITE,
+            b.segments[-1].end.type is EndpointType.INDEFINITE,
         )
-        b_last = (
-            _on_line_of(a, b, b_end, same)
-            if b.segments[-1].end.type is EndpointType.INDEFINITE
-            else None
-        )
+        b_start, b_end = _open_limits(b, profile, fs) if any(b_open) else (0.0, 0.0)
+        b_first = _on_line_of(a, b, b_start, same) if b_open[0] else None
+        b_last = _on_line_of(a, b, b_end, same) if b_open[1] else None
         if not same:
             b_first, b_last = b_last, b_first
         b_lo_c, b_hi_c = float(tb.min()), float(tb.max())
         b_lo = b_lo_c if b_first is None else b_first
         b_hi = b_hi_c if b_last is None else b_last
         lo_c, hi_c = a.extent
-        a_lim = _open_limits(a, profile, fs)
-        lo = a_lim[0] if a.segments[0].start.type is EndpointType.INDEFINITE else lo_c
-        hi = a_lim[1] if a.segments[-1].end.type is EndpointType.INDEFINITE else hi_c
+        a_open = (
+            a.segments[0].start.type is EndpointType.INDEFINITE,
+            a.segments[-1].end.type is EndpointType.INDEFINITE,
+        )
+        a_lim = _open_limits(a, profile, fs) if any(a_open) else (lo_c, hi_c)
+        lo = a_lim[0] if a_open[0] else lo_c
+        hi = a_lim[1] if a_open[1] else hi_c
         overlap = min(hi, b_hi) - max(lo, b_lo)
-        sep = float(np.mean(off))
-        if overlap < g.stack_min_overlap or abs(sep) >= g.min_wall_separation:
+        if overlap < g.stack_min_overlap:
             continue
         gap_lo, gap_hi = min(hi_c, b_hi_c), max(lo_c, b_lo_c)  # between the seen extents
         if (
