@@ -135,7 +135,12 @@ class Interpreter:
         self._accumulate_clutter(p.features, step)
         t5 = self.clock()
         timings["hypotheses"] = t5 - t4
-        result = FrameResult(
+        return self._record(p, self._result(p, step, timings), labels, t5)
+
+    @staticmethod
+    def _result(p: Percept, step: FilterStep, timings: dict[str, float]) -> FrameResult:
+        """The result of percept ``p`` with the filter's ``step`` (labels not yet painted)."""
+        return FrameResult(
             p.frame.index,
             p.frame.stem,
             p.frame.timestamp,
@@ -148,9 +153,13 @@ class Interpreter:
             timings,
             rgb=p.frame.rgb if p.frame.rgb.size else None,
         )
+
+    def _record(self, p: Percept, result: FrameResult, labels: bool, t: float) -> FrameResult:
+        """With ``labels``, paint ``result``'s label images (timed from ``t``); count the
+        frame and keep ``result`` as the last one."""
         if labels:
             result.plane_labels, result.scene_labels = self.paint(p.frame, result)
-            timings["labels"] = self.clock() - t5
+            result.timings["labels"] = self.clock() - t
         self.frames += 1
         self.last = result
         return result
@@ -172,13 +181,7 @@ class Interpreter:
             wall_ids=None,
             rgb=p.frame.rgb if p.frame.rgb.size else None,
         )
-        if labels:
-            t = self.clock()
-            result.plane_labels, result.scene_labels = self.paint(p.frame, result)
-            result.timings["labels"] = self.clock() - t
-        self.frames += 1
-        self.last = result
-        return result
+        return self._record(p, result, labels, self.clock())
 
     def _noisy(self, p: Percept, labels: bool) -> FrameResult:
         """A frame whose depth is far noisier than the recent frames' (Perception._track):
@@ -188,28 +191,10 @@ class Interpreter:
         last = self.last
         assert last is not None
         t = self.clock()
-        result = FrameResult(
-            p.frame.index,
-            p.frame.stem,
-            p.frame.timestamp,
-            p.ground,
-            p.pose,
-            p.world_from_camera,
-            p.features,
-            last.filter,
-            p.profile,
-            dict(p.timings),
-            rgb=p.frame.rgb if p.frame.rgb.size else None,
-            noisy=True,
-            extra_noise=p.extra_noise,
-        )
+        result = self._result(p, last.filter, dict(p.timings))
+        result.noisy, result.extra_noise = True, p.extra_noise
         result.timings["hypotheses"] = 0.0
-        if labels:
-            result.plane_labels, result.scene_labels = self.paint(p.frame, result)
-            result.timings["labels"] = self.clock() - t
-        self.frames += 1
-        self.last = result
-        return result
+        return self._record(p, result, labels, t)
 
     def step(self, frame: Frame, labels: bool = False) -> FrameResult:
         """Process one frame; with ``labels`` also paint labels/plane and labels/scene."""
