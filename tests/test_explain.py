@@ -6,7 +6,12 @@ import pytest
 from psmscene.config import LikelihoodConfig
 from psmscene.frames import PointSetFeature, VerticalPlaneFeature
 from psmscene.geometry import line_through
-from psmscene.psm.explain import explain, points_explained_by_wall, prepare_features
+from psmscene.psm.explain import (
+    explain,
+    explain_prepared,
+    points_explained_by_wall,
+    prepare_features,
+)
 from psmscene.psm.model import Endpoint, EndpointType, PSMHypothesis, Wall, WallSegment
 
 D, O, I = EndpointType.DIHEDRAL, EndpointType.OCCLUDING, EndpointType.INDEFINITE
@@ -209,3 +214,26 @@ def test_points_explained_by_wall() -> None:
     assert points_explained_by_wall(hyp(), pts, CFG).tolist() == [-1] * 6
     pts3 = np.column_stack([pts, np.ones(len(pts))])
     assert points_explained_by_wall(hyp(w0, w1), pts3, CFG).tolist() == ids.tolist()
+
+
+@pytest.mark.parametrize(
+    ("camera", "past", "explained"),
+    [
+        ((0.0, 0.0), 0.2, False),  # 1 m away, 0.2 m past the corner is beyond epsilon
+        ((-6.0, 0.0), 0.2, True),  # the same end 6.3 m away: depth noise allows 0.49 m
+        ((-6.0, 0.0), 0.7, False),  # ... but not 0.7 m (0.56 m allowed there)
+    ],
+)
+def test_a_far_plane_end_past_a_corner_is_explained_within_its_depth_noise(
+    camera: tuple[float, float], past: float, explained: bool
+) -> None:
+    """A side wall seen along its length towards a corner: its far end, at the range of the
+    corner, is as uncertain as the depth there (epsilon_end_per_m2 * range^2)."""
+    wall = horizontal(1, 1.0, -8.0, 0.0, I, D)  # ends at a corner at x = 0
+    v = vf((-3.0, 1.0), (past, 1.0))
+    cam = np.array(camera)
+    pf = prepare_features([v], [], CFG, camera_xy=cam)
+    e = explain_prepared(hyp(wall), pf, CFG)
+    assert bool(e.v_explained[0]) is explained
+    paper = prepare_features([v], [], LikelihoodConfig(epsilon_end_per_m2=0.0), camera_xy=cam)
+    assert not explain_prepared(hyp(wall), paper, CFG).v_explained[0]

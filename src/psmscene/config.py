@@ -364,6 +364,12 @@ class LikelihoodConfig:
     gamma: float = param(0.3, "1/wall", "decay rate of the simplicity term", "eq. 8 fn. 6")
     n_max: float = param(10.0, "walls", "visible-wall count of maximum decay", "eq. 8 fn. 6")
     epsilon: float = param(0.1, "m", "max error of an explained feature", "appendix")
+    epsilon_end_per_m2: float = param(
+        0.01,
+        "m/m^2",
+        "a plane's end may lie this much further past a segment end per squared metre of its"
+        " range (depth noise; 0 is the paper)",
+    )
     angle_similar: float = param(
         0.0873, "rad", "max angle between a wall and a feature it explains", "appendix"
     )
@@ -546,6 +552,14 @@ class OutputConfig:
     )
     ceiling_margin_per_m2: float = param(
         0.003, "m/m^2", "extra ceiling margin per squared metre of depth (sensor noise)"
+    )
+    passage_depth: float = param(
+        1.0,
+        "m",
+        "a wall line is parted where another wall runs on behind it further (a niche is shallower)",
+    )
+    passage_tolerance: float = param(
+        0.3, "m", "a wall that starts this close to a wall line's gap runs on from that gap"
     )
     ceiling_detections: int = param(
         3, "frames", "frames that must have found the ceiling before it is labelled"

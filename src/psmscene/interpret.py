@@ -33,6 +33,7 @@ from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
 from psmscene.psm.labelids import WallLabelIds, relabelled
 from psmscene.psm.model import PSMHypothesis
+from psmscene.psm.passages import PassageIds, parted_at_passages
 from psmscene.render import label_images, project_model
 
 STAGES = ("backproject", "ground", "pose", "features", "hypotheses", "labels")
@@ -58,11 +59,13 @@ class FrameResult:
     rgb: np.ndarray | None = None  # (H, W, 3) uint8 colour image, unless stage 1 dropped it
     noisy: bool = False  # depth far noisier than the recent frames': the model was not changed
     extra_noise: float = 0.0  # m, that frame's depth noise beyond the recent level
+    walls: PSMHypothesis | None = None  # the MAP parted at passages (psm.passages)
 
     @property
     def model(self) -> PSMHypothesis:
-        """The MAP hypothesis as it stands after this frame."""
-        return self.filter.map_hypothesis
+        """The MAP hypothesis as it stands after this frame, as the outputs show it: its
+        walls parted where a passage opens off them (:mod:`psmscene.psm.passages`)."""
+        return self.walls if self.walls is not None else self.filter.map_hypothesis
 
     @property
     def hypotheses(self) -> int:
@@ -102,6 +105,7 @@ class Interpreter:
         self.frames = 0
         self.last: FrameResult | None = None
         self.wall_ids = WallLabelIds()
+        self.passage_ids = PassageIds(self.filter.ids)
         self.ceiling = CeilingEstimate(self.cfg.output.ceiling_detections)
 
     def perceive(self, frame: Frame) -> Percept:
@@ -137,8 +141,14 @@ class Interpreter:
         timings["hypotheses"] = t5 - t4
         return self._record(p, self._result(p, step, timings), labels, t5)
 
-    @staticmethod
-    def _result(p: Percept, step: FilterStep, timings: dict[str, float]) -> FrameResult:
+    def _output_model(self, h: PSMHypothesis, world_from_camera: np.ndarray) -> PSMHypothesis:
+        """``h`` as the outputs show it: walls parted at passages (psm.passages)."""
+        out = self.cfg.output
+        return parted_at_passages(
+            h, world_from_camera[:2, 3], self.passage_ids, out.passage_depth, out.passage_tolerance
+        )
+
+    def _result(self, p: Percept, step: FilterStep, timings: dict[str, float]) -> FrameResult:
         """The result of percept ``p`` with the filter's ``step`` (labels not yet painted)."""
         return FrameResult(
             p.frame.index,
@@ -152,6 +162,7 @@ class Interpreter:
             p.profile,
             timings,
             rgb=p.frame.rgb if p.frame.rgb.size else None,
+            walls=self._output_model(step.map_hypothesis, p.world_from_camera),
         )
 
     def _record(self, p: Percept, result: FrameResult, labels: bool, t: float) -> FrameResult:
@@ -264,6 +275,8 @@ class Interpreter:
         """The final MAP model (walls with their output ids) and the clutter regions it
         leaves unexplained."""
         model = self.filter.map
+        if self.last is not None:
+            model = self._output_model(model, self.last.world_from_camera)
         model = relabelled(model, self.wall_ids.of_model(model, self._live_wall_ids()))
         regions = self.clutter.regions(
             model, self.cfg.output, self.cfg.likelihood, self.cfg.features.min_height

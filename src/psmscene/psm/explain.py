@@ -61,6 +61,7 @@ class PreparedFeatures:
     c_count: np.ndarray  # (C,) subsampled points per point set
     v_capped: np.ndarray | None = None  # (V,) bool: planes the camera sees above (no wall)
     v_weight: np.ndarray | None = None  # (V,) coverage weight of each plane (None: 1 each)
+    v_end_tol: np.ndarray | None = None  # (V, 2) m, extra bound tolerance of each end
 
     @property
     def n_v(self) -> int:
@@ -76,11 +77,15 @@ def prepare_features(
     point_sets: Sequence[PointSetFeature],
     cfg: LikelihoodConfig,
     capped: np.ndarray | None = None,
+    camera_xy: np.ndarray | None = None,
 ) -> PreparedFeatures:
     """Arrays of a frame's features; each point set keeps at most cfg.point_set_sample points
     (evenly spaced indices, deterministic). ``capped`` (V,) marks vertical planes whose top
     the camera sees well below the top of its view: they are not floor-to-ceiling walls, so
-    no wall explains them (they stay clutter)."""
+    no wall explains them (they stay clutter). With ``camera_xy`` (the camera on the map)
+    each end of a vertical plane may lie ``epsilon_end_per_m2 * range^2`` further past a
+    segment end than epsilon: where a plane ends is as uncertain as the depth there, which
+    grows with the square of the range (a wall's far end 6 m away moves by 0.1-0.2 m)."""
     nv = len(vertical)
     v_alpha = np.array([v.alpha for v in vertical], dtype=np.float64)
     v_d = np.array([v.d for v in vertical], dtype=np.float64)
@@ -94,6 +99,10 @@ def prepare_features(
     t = np.einsum("vki,vi->vk", raw, u)
     ends = v_d[:, None, None] * nrm[:, None, :] + t[:, :, None] * u[:, None, :]
     length = np.abs(t[:, 1] - t[:, 0])
+    end_tol = None
+    if camera_xy is not None and cfg.epsilon_end_per_m2 > 0.0:
+        r2 = np.sum((raw - np.asarray(camera_xy, dtype=np.float64)[:2]) ** 2, axis=2)
+        end_tol = cfg.epsilon_end_per_m2 * r2  # (V, 2)
     nc = len(point_sets)
     c_xy = np.array([[c.x, c.y] for c in point_sets], dtype=np.float64).reshape(nc, 2)
     cap = max(1, int(cfg.point_set_sample))
@@ -117,6 +126,7 @@ def prepare_features(
         np.asarray(count, dtype=np.int64),
         None if capped is None else np.asarray(capped, dtype=bool),
         None if cfg.coverage_length_power == 0.0 else length**cfg.coverage_length_power,
+        end_tol,
     )
 
 
@@ -218,9 +228,10 @@ class Explanation:
 
 def _vertical_distances(
     pf: PreparedFeatures, wa: WallArrays
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """dist(v, W_i) (V, W), angle difference (V, W), and v's projected interval on the
-    line of each segment's wall, lo and hi (V, S).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """dist(v, W_i) (V, W), angle difference (V, W), v's projected interval on the line of
+    each segment's wall, lo and hi (V, S), and the extra bound tolerance of lo and hi
+    (``PreparedFeatures.v_end_tol`` of the end that projects there; 0 without it).
 
     Moving along the frame's y axis keeps x fixed, so the y difference of the two lines at
     v's endpoint p_k is |n_i . p_k - d_i| / |u_i . e_x|, e_x the frame's unit x axis. With
@@ -239,6 +250,13 @@ def _vertical_distances(
     sw = wa.seg_wall
     lo_s = np.minimum(t0v, t1v)[:, sw]  # (V, S)
     hi_s = np.maximum(t0v, t1v)[:, sw]
+    if pf.v_end_tol is None:
+        tol_lo = tol_hi = np.zeros((1, 1))
+    else:
+        first_lo = (t0v <= t1v)[:, sw]
+        e0, e1 = pf.v_end_tol[:, 0:1], pf.v_end_tol[:, 1:2]
+        tol_lo = np.where(first_lo, e0, e1)
+        tol_hi = np.where(first_lo, e1, e0)
     # nearest segment of each wall: largest overlap (negative: minus the gap)
     score = np.minimum(hi_s, wa.t1) - np.maximum(lo_s, wa.t0)
     best_score = np.maximum.reduceat(score, wa.first, axis=1)  # (V, W)
@@ -253,13 +271,20 @@ def _vertical_distances(
     dist = np.minimum.reduceat(np.where(chosen, disp, np.inf), wa.first, axis=1)  # (V, W)
     diff = np.abs(wa.alpha[None, :] - pf.v_alpha[:, None])
     dang = np.minimum(diff, np.pi - diff)
-    return dist, dang, lo_s, hi_s
+    return dist, dang, lo_s, hi_s, tol_lo, tol_hi
 
 
-def _bounds_ok(lo: np.ndarray, hi: np.ndarray, wa: WallArrays, tol: float) -> np.ndarray:
-    """(F, S) bool: [lo, hi] lies within the segment, epsilon past its ends allowed,
-    indefinite ends unbounded."""
-    return (wa.open0 | (lo >= wa.t0 - tol)) & (wa.open1 | (hi <= wa.t1 + tol))
+def _bounds_ok(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    wa: WallArrays,
+    tol: float,
+    tol_lo: np.ndarray | float = 0.0,
+    tol_hi: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """(F, S) bool: [lo, hi] lies within the segment, ``tol`` (+ ``tol_lo`` / ``tol_hi``)
+    past its ends allowed, indefinite ends unbounded."""
+    return (wa.open0 | (lo >= wa.t0 - (tol + tol_lo))) & (wa.open1 | (hi <= wa.t1 + (tol + tol_hi)))
 
 
 def _explain_vertical(
@@ -273,7 +298,7 @@ def _explain_vertical(
     v_error = np.full(nv, np.inf)
     v_match = np.full(nv, -1, dtype=np.int64)
     if nv and nw:
-        dist, dang, lo_s, hi_s = _vertical_distances(pf, wa)
+        dist, dang, lo_s, hi_s, tol_lo, tol_hi = _vertical_distances(pf, wa)
         if cfg.use_clutter:
             gated = np.where(dang < cfg.angle_similar, dist, np.inf)
             m = np.argmin(gated, axis=1)
@@ -281,7 +306,7 @@ def _explain_vertical(
             best = gated[rows, m]
             has = np.isfinite(best)
             inside = np.maximum.reduceat(
-                _bounds_ok(lo_s, hi_s, wa, eps).astype(np.int8), wa.first, axis=1
+                _bounds_ok(lo_s, hi_s, wa, eps, tol_lo, tol_hi).astype(np.int8), wa.first, axis=1
             ).astype(bool)  # (V, W)
             v_explained = has & inside[rows, m] & (best < eps)
             if pf.v_capped is not None:

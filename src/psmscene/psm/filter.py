@@ -248,7 +248,7 @@ class HypothesisFilter:
             [g.physical_priors and f.is_capped(g.cap_margin, p.max_height) for f in vertical],
             dtype=bool,
         )
-        prepared = prepare_features(vertical, point_sets, p.likelihood, capped)
+        prepared = prepare_features(vertical, point_sets, p.likelihood, capped, cam)
         has_evidence = bool(vertical or point_sets)
         terms: list[LikelihoodTerms] = []
         by_id: dict[int, tuple[LikelihoodTerms, list[int]]] = {}
