@@ -113,3 +113,32 @@ def test_a_child_made_twice_does_not_add_up_its_parents_probability() -> None:
     child_b = PSMHypothesis(3, [w.copy() for w in walls], math.log(0.3))
     new = f._new_children([same_as_held, child_b, child_a])
     assert [h.id for h in new] == [2]
+
+
+def _corridor_with_a_room_seen_through_a_doorway() -> list[Surface]:
+    """A 2.4 m corridor along +x; the right wall has a doorway x in [2.4, 3.6] and through it
+    the camera sees 0.8 m of the room's far side wall x = 4.6 (no corner with either corridor
+    wall that a simple hypothesis could join)."""
+    return [
+        Surface(np.array([-1.0, 1.2]), np.array([8.0, 1.2]), 2.5),
+        Surface(np.array([-1.0, -1.2]), np.array([2.4, -1.2]), 2.5),
+        Surface(np.array([3.6, -1.2]), np.array([8.0, -1.2]), 2.5),
+        Surface(np.array([4.6, -3.0]), np.array([4.6, -1.2]), 2.5),
+    ]
+
+
+def test_the_first_frame_models_every_wall_it_sees() -> None:
+    """Simple hypotheses hold at most three walls, joined at corners; the first frame's MAP
+    is their best child, tested on the same frame."""
+    surfaces = _corridor_with_a_room_seen_through_a_doorway()
+    cfg = Config()
+    pts, feats = observe(surfaces, np.zeros(2), 0.0, max_range=6.0)
+    assert any(abs(f.alpha) < 0.05 and abs(f.d - 4.6) < 0.05 for f in feats)  # it is seen
+    prof = build_profile(pts, np.zeros(2), 0.0, FOV, cfg.freespace)
+    step = HypothesisFilter.from_config(cfg).step(0, feats, [], prof, None, 0.0, FOV)
+    h = step.map_hypothesis
+    found = [_wall(h, math.pi / 2, 1.2), _wall(h, math.pi / 2, -1.2), _wall(h, 0.0, 4.6)]
+    assert all(w is not None for w in found), [(w.alpha, w.d) for w in h.walls]
+    paper = replace(cfg, hypotheses=replace(cfg.hypotheses, first_children=False))
+    step = HypothesisFilter.from_config(paper).step(0, feats, [], prof, None, 0.0, FOV)
+    assert len(step.map_hypothesis.walls) < 3  # simple hypotheses alone: a wall is missing

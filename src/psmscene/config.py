@@ -416,6 +416,11 @@ class HypothesisConfig:
     """Generation, refinement and the Bayesian filter (paper II-E, II-F, II-G)."""
 
     children_every: int = param(10, "frames", "children are generated every N frames", "II-F")
+    first_children: bool = param(
+        True,
+        "",
+        "when the set had no walls, the simple hypotheses' children are made and tested on the same frame",
+    )
     max_hypotheses: int = param(40, "", "cap on the hypothesis set")
     prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
     duplicate_angle_step: float = param(

@@ -104,6 +104,7 @@ class HypothesisFilter:
         self.last_generation = -(10**9)
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
         self._wanted = False  # the last frame asked for generation (a long feature unexplained)
+        self._first_simple: list[PSMHypothesis] | None = None  # this frame's need generation
 
     @classmethod
     def from_config(cls, cfg: Config) -> HypothesisFilter:
@@ -207,31 +208,37 @@ class HypothesisFilter:
         if need:
             self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
             generated = len(simple)
+            self._first_simple = simple
         else:
-            parents = sorted(self.hypotheses, key=lambda h: -h.log_posterior)[: g.max_parents]
-            children: list[PSMHypothesis] = []
-            for parent in parents:
-                for s in simple:
-                    c = combine(
-                        parent,
-                        s,
-                        profile,
-                        floor,
-                        self.ids,
-                        frame_index,
-                        g,
-                        p.freespace,
-                        p.visibility,
-                    )
-                    if c is not None:
-                        children.append(c)
-            children = self._new_children(children)
-            self.hypotheses.extend(children)
-            generated = len(children)
+            generated = self._add_children(simple, frame_index, profile, floor)
         self.last_generation = frame_index
         self._dedupe()
         self._normalise()
         return generated
+
+    def _add_children(
+        self,
+        simple: list[PSMHypothesis],
+        frame_index: int,
+        profile: FreeSpaceProfile,
+        floor: FloorMap | None,
+    ) -> int:
+        """II-F: children of the ``max_parents`` most probable hypotheses, each combined with
+        each simple hypothesis; the new ones are added. Returns the number added."""
+        p = self.params
+        g = p.hypotheses
+        parents = sorted(self.hypotheses, key=lambda h: -h.log_posterior)[: g.max_parents]
+        children: list[PSMHypothesis] = []
+        for parent in parents:
+            for s in simple:
+                c = combine(
+                    parent, s, profile, floor, self.ids, frame_index, g, p.freespace, p.visibility
+                )
+                if c is not None:
+                    children.append(c)
+        children = self._new_children(children)
+        self.hypotheses.extend(children)
+        return len(children)
 
     def _score(
         self,
@@ -330,6 +337,18 @@ class HypothesisFilter:
         repaired = self._repair(profile, floor, frame_index)
         generated = self._generate(frame_index, vertical, profile, floor)
         scores = self._score(vertical, point_sets, cam, heading, fov)
+        simple, self._first_simple = self._first_simple, None
+        if simple and self.params.hypotheses.first_children:
+            # the set had no walls: the simple hypotheses alone hold at most three walls, so
+            # their children (tested on the same frame) give the first frame's MAP all walls
+            added = self._add_children(simple, frame_index, profile, floor)
+            if added:
+                generated += added
+                for h in self.hypotheses:
+                    h.log_posterior = 0.0  # a fresh set: the prior is uniform
+                self._dedupe()
+                self._normalise()
+                scores = self._score(vertical, point_sets, cam, heading, fov)
         self._prune()
         map_terms, visible_ids = self._select(frame_index, vertical, scores, cam, heading, fov)
         posterior = math.exp(self.map.log_posterior) if self.hypotheses else 0.0
