@@ -479,3 +479,37 @@ def test_vertical_extent_of_a_wall_ahead() -> None:
     assert min(top.height(f.start), top.height(f.end)) == pytest.approx(
         h + d * CAM_TOP.cy / CAM_TOP.fy
     )
+
+
+def _partition_scene(height: float) -> Scene:
+    """A wall 4.5 m ahead and a free-standing partition 2.5 m ahead, 2 m wide, 5 cm thick."""
+    return Scene(
+        walls=[((4.5, 3.0), (4.5, -3.0))],
+        boxes=[Box((2.5, 0.0), (0.05, 2.0), 0.0, height)],
+    )
+
+
+def test_a_partition_the_camera_sees_over_is_no_wall() -> None:
+    """Its top is in view just below the top of the view (too close for the height margin
+    alone), and just above it the camera sees the wall 2 m behind: ``seen_over``."""
+    feats, _, _ = run_scene(_partition_scene(1.0))
+    (probe,) = matches(feats, 0.0, 2.475)
+    height = probe.visible_top - 0.1  # within the height margin (0.25 m) of the view's top
+    feats, _, _ = run_scene(_partition_scene(height))
+    (partition,) = matches(feats, 0.0, 2.475)
+    (wall,) = matches(feats, 0.0, 4.5)
+    assert partition.seen_over and not wall.seen_over
+    assert partition.is_capped(0.25, 2.2) and not wall.is_capped(0.25, 2.2)
+    off = FeatureConfig(seen_over_share=2.0)  # the height margin alone: taken for a wall
+    feats, _, _ = run_scene(_partition_scene(height), cfg=off)
+    (partition,) = matches(feats, 0.0, 2.475)
+    assert not partition.seen_over and not partition.is_capped(0.25, 2.2)
+
+
+def test_the_side_edge_of_a_wall_end_is_not_seen_over() -> None:
+    """A wall ending in view (a doorway beyond it): past its end the camera sees far, but
+    that is past its side edge, not over its top."""
+    scene = Scene(walls=[((1.0, 1.0), (3.5, 1.0)), ((6.0, 3.0), (6.0, -3.0))])
+    feats, _, _ = run_scene(scene)
+    side = matches(feats, *scene.wall_lines()[0])
+    assert side and not any(f.seen_over for f in side)

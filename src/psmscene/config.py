@@ -244,6 +244,14 @@ class FeatureConfig:
 
     ceiling_margin: float = param(0.25, "m", "points this far above the camera may be ceiling")
     max_height: float = param(2.2, "m", "points above this height are left out of the map")
+    seen_over_margin: float = param(
+        0.3, "m", "seen over a plane: a reading just above its top this much further away"
+    )
+    seen_over_rows: int = param(2, "rows", "working-grid rows above a plane's top searched")
+    seen_over_share: float = param(
+        0.5, "", "share of a plane's columns seen over for it to be no wall (above 1: off)"
+    )
+    seen_over_min_columns: int = param(3, "columns", "fewer columns seen: not decided")
     min_height: float = param(
         0.05, "m", "points lower than this above the ground are not map (J-linkage) input"
     )

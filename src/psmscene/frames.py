@@ -197,6 +197,7 @@ class VerticalPlaneFeature:
     points: np.ndarray = field(repr=False)  # (N, 3) float32 world points that formed it
     top: float = math.nan  # height of the plane's highest points, metres (world z)
     visible_top: float = math.nan  # height at which the image's top edge cuts the plane
+    seen_over: bool = False  # the camera sees what stands behind it just above its top
 
     @property
     def length(self) -> float:
@@ -204,9 +205,10 @@ class VerticalPlaneFeature:
 
     def is_capped(self, margin: float, max_height: float) -> bool:
         """True if the camera sees above this plane: its top is well below what is in view
-        (and below ``max_height``), so it cannot be a floor-to-ceiling wall."""
+        (and below ``max_height``), or the camera sees past it just above its top
+        (``seen_over``), so it cannot be a floor-to-ceiling wall."""
         ceiling = min(self.visible_top, max_height)
-        return bool(self.top < ceiling - margin)
+        return bool(self.top < ceiling - margin) or self.seen_over
 
 
 @dataclass(slots=True)

@@ -866,6 +866,57 @@ def _plane_feature(
     return VerticalPlaneFeature(alpha, d, start, end, points, top, visible_top)
 
 
+def _mark_seen_over(
+    vertical: list[VerticalPlaneFeature],
+    feature: np.ndarray,
+    pts32: np.ndarray,
+    valid: np.ndarray,
+    world_from_camera: np.ndarray,
+    fc: FeatureConfig,
+) -> None:
+    """Sets ``seen_over`` on the vertical planes the camera sees over: in at least
+    ``seen_over_share`` of a plane's image columns (``seen_over_min_columns`` at least), a
+    pixel just above its top edge (``seen_over_rows`` rows of the working grid) sees a point on
+    the map ``seen_over_margin`` behind the plane's line (the side away from the camera).
+    Above a wall there is only more wall or the ceiling, on or before its line; above a
+    partition or a cabinet, what stands behind it. Such a plane is no floor-to-ceiling wall
+    (paper II-F, our prior, like ``is_capped``)."""
+    if not vertical:
+        return
+    w = feature.shape[1]
+    rows, cols = np.nonzero(feature >= 0)  # row-major: the first hit of a column is its top
+    k = feature[rows, cols].astype(np.int64)
+    key, first = np.unique(k * w + cols, return_index=True)
+    top_r, top_c, kk = rows[first], cols[first], key // w
+    alpha = np.array([f.alpha for f in vertical])
+    d = np.array([f.d for f in vertical])
+    n = np.stack([np.cos(alpha), np.sin(alpha)], axis=1)[kk]  # (P, 2)
+    cam = world_from_camera[:2, 3]
+    side = np.sign(n @ cam - d[kk])  # the camera's side of each plane's line
+    rot, trans = world_from_camera[:2, :3], world_from_camera[:2, 3]
+    seen = np.zeros(key.size, dtype=bool)
+    # a column counts where the plane's top is an edge across the image (its neighbour
+    # columns' tops within a row), not the steep side edge at an end of the plane, where
+    # the pixel above sees past the end, not over the top
+    flat = np.zeros(key.size, dtype=bool)
+    if key.size > 2:
+        left = (key[1:-1] - key[:-2] == 1) & (np.abs(top_r[1:-1] - top_r[:-2]) <= 1)
+        right = (key[2:] - key[1:-1] == 1) & (np.abs(top_r[2:] - top_r[1:-1]) <= 1)
+        flat[1:-1] = left & right
+    usable = (top_r >= fc.seen_over_rows) & flat
+    for j in range(1, fc.seen_over_rows + 1):
+        r = np.maximum(top_r - j, 0)
+        xy = pts32[r, top_c].astype(np.float64) @ rot.T + trans
+        behind = -side * (np.einsum("pi,pi->p", xy, n) - d[kk])
+        seen |= valid[r, top_c] & (behind > fc.seen_over_margin)
+    count = np.bincount(kk[usable], minlength=len(vertical))
+    over = np.bincount(kk[usable], weights=seen[usable], minlength=len(vertical))
+    for i, f in enumerate(vertical):
+        f.seen_over = bool(
+            count[i] >= fc.seen_over_min_columns and over[i] >= fc.seen_over_share * count[i]
+        )
+
+
 def _ground_and_ceiling(
     pts32: np.ndarray,
     valid: np.ndarray,
@@ -1085,6 +1136,7 @@ def extract_features(
         vertical, seg_of = _vertical_planes(
             pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer
         )
+        _mark_seen_over(vertical, feature.reshape(h, w), pts32, valid_c, world_from_camera, fc)
         psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)
         ceiling = detect_ceiling(pts32, valid_c, ground, world_from_camera, fc)
     return FrameFeatures(
