@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 #: median |N(0, 1)| = 0.6745: the median absolute value of a standard normal
@@ -37,18 +38,44 @@ def depth_noise(
     """The typical depth noise of a frame, metres and relative to ``sigma0 + sigma_per_m2
     z^2`` (module doc). ``z`` is an (h, w) depth grid in metres, 0 where there is no
     reading; NaN when fewer than ``min_pixels`` triples of neighbouring readings exist."""
-    z = np.asarray(z, dtype=np.float64)
-    left, mid, right = z[:, :-2], z[:, 1:-1], z[:, 2:]
-    ok = (left > 0) & (mid > 0) & (right > 0)
-    if int(np.count_nonzero(ok)) < min_pixels:
+    d2, rel = _second_differences(np.asarray(z), float(sigma0), float(sigma_per_m2))
+    if d2.size < min_pixels:
         return DepthNoise(math.nan, math.nan)
-    zm = mid[ok]
-    d2 = np.abs((1.0 / left[ok] - 2.0 / zm + 1.0 / right[ok]) * zm * zm)
     scale = _MAD_NORMAL * math.sqrt(6.0)
-    return DepthNoise(
-        float(np.median(d2)) / scale,
-        float(np.median(d2 / (sigma0 + sigma_per_m2 * zm * zm))) / scale,
-    )
+    return DepthNoise(_median(d2) / scale, _median(rel) / scale)
+
+
+@nb.njit(cache=True)
+def _second_differences(
+    z: np.ndarray, sigma0: float, sigma_per_m2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Over the row triples of readings (left, mid, right all > 0), in row-major order:
+    ``|d2(1/z)| * mid^2`` and that over ``sigma0 + sigma_per_m2 * mid^2`` (float64)."""
+    h, w = z.shape
+    n_max = h * max(w - 2, 0)
+    d2 = np.empty(n_max, dtype=np.float64)
+    rel = np.empty(n_max, dtype=np.float64)
+    n = 0
+    for i in range(h):
+        for j in range(1, w - 1):
+            left = np.float64(z[i, j - 1])
+            mid = np.float64(z[i, j])
+            right = np.float64(z[i, j + 1])
+            if left > 0 and mid > 0 and right > 0:
+                d = abs((1.0 / left - 2.0 / mid + 1.0 / right) * mid * mid)
+                d2[n] = d
+                rel[n] = d / (sigma0 + sigma_per_m2 * mid * mid)
+                n += 1
+    return d2[:n], rel[:n]
+
+
+def _median(x: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-d array without NaNs, by one partition."""
+    k = x.size // 2
+    part = np.partition(x, k)
+    if x.size % 2:
+        return float(part[k])
+    return float((part[:k].max() + part[k]) / 2.0)
 
 
 class NoiseMonitor:

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import replace
 
 import cv2
+import numba as nb
 import numpy as np
 
 from psmscene.config import GridConfig
@@ -39,14 +40,29 @@ MIN_EDGE_PIXELS = 50
 
 def depth_edges(depth: np.ndarray) -> np.ndarray:
     """(h, w) bool on the half-resolution grid: pixels at a depth edge (module doc)."""
-    z = np.asarray(depth, dtype=np.float32)[::2, ::2]
-    edge = np.zeros(z.shape, dtype=bool)
-    for a, b, sl in (
-        (z[:, :-1], z[:, 1:], (slice(None), slice(None, -1))),
-        (z[:-1, :], z[1:, :], (slice(None, -1), slice(None))),
-    ):
-        jump = (a > 0) & (b > 0) & (np.abs(a - b) > EDGE_JUMP * np.minimum(a, b))
-        edge[sl] |= jump
+    return _edges(np.asarray(depth, dtype=np.float32)[::2, ::2], np.float32(EDGE_JUMP))
+
+
+@nb.njit(cache=True)
+def _edges(z: np.ndarray, jump: np.float32) -> np.ndarray:
+    """Pixels with a reading whose right or lower neighbour has one and differs from it by
+    more than ``jump`` times the smaller of the two (float32 throughout)."""
+    h, w = z.shape
+    edge = np.zeros((h, w), dtype=np.bool_)
+    for i in range(h):
+        for j in range(w):
+            a = z[i, j]
+            if not a > 0:
+                continue
+            if j + 1 < w:
+                b = z[i, j + 1]
+                if b > 0 and abs(a - b) > jump * min(a, b):
+                    edge[i, j] = True
+                    continue
+            if i + 1 < h:
+                b = z[i + 1, j]
+                if b > 0 and abs(a - b) > jump * min(a, b):
+                    edge[i, j] = True
     return edge
 
 
