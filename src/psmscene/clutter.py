@@ -20,83 +20,105 @@ from psmscene.psm.model import PSMHypothesis
 _OFFSET = 1 << 20  # voxel index offset so packed keys are non-negative
 
 
+#: cubes of side r * _CLIQUE_SIDE hold points all within r of each other (a little under
+#: r / sqrt(3), so rounding cannot push a pair of one cube over r)
+_CLIQUE_SIDE = 0.999 / 3**0.5
+#: cubes whose index differs by at most this in each axis may hold points within r
+_CLIQUE_REACH = 2
+
+
 @nb.njit(cache=True)
-def _cell_keys(pts: np.ndarray, r: float) -> tuple[np.ndarray, int, int]:
-    """Packed index of each point's cube of side ``r`` (a one-cell margin all round, so
-    neighbours never wrap) and the key strides of x and y."""
+def _cell_keys(pts: np.ndarray, side: float, margin: int) -> tuple[np.ndarray, int, int]:
+    """Packed index of each point's cube of side ``side`` (``margin`` cells all round, so
+    neighbours up to ``margin`` cells away never wrap) and the key strides of x and y."""
     n = pts.shape[0]
     cell = np.empty((n, 3), dtype=np.int64)
     lo = np.full(3, np.iinfo(np.int64).max, dtype=np.int64)
     hi = np.full(3, np.iinfo(np.int64).min, dtype=np.int64)
     for i in range(n):
         for k in range(3):
-            c = np.int64(np.floor(pts[i, k] / r))
+            c = np.int64(np.floor(pts[i, k] / side))
             cell[i, k] = c
             lo[k] = min(lo[k], c)
             hi[k] = max(hi[k], c)
-    nz = hi[2] - lo[2] + 3
-    ny = hi[1] - lo[1] + 3
+    nz = hi[2] - lo[2] + 1 + 2 * margin
+    ny = hi[1] - lo[1] + 1 + 2 * margin
     keys = np.empty(n, dtype=np.int64)
     for i in range(n):
-        keys[i] = ((cell[i, 0] - lo[0] + 1) * ny + (cell[i, 1] - lo[1] + 1)) * nz + (
-            cell[i, 2] - lo[2] + 1
+        keys[i] = ((cell[i, 0] - lo[0] + margin) * ny + (cell[i, 1] - lo[1] + margin)) * nz + (
+            cell[i, 2] - lo[2] + margin
         )
     return keys, ny * nz, nz
 
 
 @nb.njit(cache=True)
+def _cubes_touch(sp: np.ndarray, starts: np.ndarray, c: int, d: int, r2: float) -> bool:
+    """Some point of cube ``c`` is at most sqrt(r2) from some point of cube ``d``."""
+    for a in range(starts[c], starts[c + 1]):
+        xa, ya, za = sp[a, 0], sp[a, 1], sp[a, 2]
+        for b in range(starts[d], starts[d + 1]):
+            dx = xa - sp[b, 0]
+            dy = ya - sp[b, 1]
+            dz = za - sp[b, 2]
+            if dx * dx + dy * dy + dz * dz <= r2:
+                return True
+    return False
+
+
+@nb.njit(cache=True)
 def _components(pts: np.ndarray, r: float) -> np.ndarray:
     """Connected components of the graph joining points at most ``r`` apart (Euclidean):
-    labels 0, 1, ... numbered in the order of each component's first point. Points are
-    sorted into cubes of side ``r``, so only pairs in neighbouring cubes are compared."""
+    labels 0, 1, ... numbered in the order of each component's first point.
+
+    Points are sorted into cubes of side ``r * _CLIQUE_SIDE``: the points of one cube are
+    all within ``r`` of each other, so a cube is one node of the graph, and two cubes (up
+    to ``_CLIQUE_REACH`` apart) are joined as soon as one pair of their points is within
+    ``r``; cubes already in one component are not compared again."""
     n = pts.shape[0]
-    keys, sx, sy = _cell_keys(pts, r)
+    labels = np.empty(n, dtype=np.int64)
+    if n == 0:
+        return labels
+    reach = _CLIQUE_REACH
+    keys, sx, sy = _cell_keys(pts, r * _CLIQUE_SIDE, reach)
     order = np.argsort(keys, kind="mergesort")
     sk = keys[order]
     sp = pts[order]
-    # the runs of equal keys: cell c holds sorted positions starts[c] .. starts[c + 1] - 1
+    # the runs of equal keys: cube c holds sorted positions starts[c] .. starts[c + 1] - 1
     starts_buf = np.empty(n + 1, dtype=np.int64)
+    cube_of_sorted = np.empty(n, dtype=np.int64)
     m = 0
     for a in range(n):
         if a == 0 or sk[a] != sk[a - 1]:
             starts_buf[m] = a
             m += 1
+        cube_of_sorted[a] = m - 1
     starts_buf[m] = n
     starts = starts_buf[: m + 1]
-    cell_keys = sk[starts[:m]]
-    parent = np.arange(n)  # over sorted positions
+    cube_keys = sk[starts[:m]]
+    parent = np.arange(m)  # over cubes
     r2 = r * r
     for c in range(m):
-        key = cell_keys[c]
-        for ox in range(-1, 2):
-            for oy in range(-1, 2):
-                for oz in range(-1, 2):
+        key = cube_keys[c]
+        for ox in range(-reach, reach + 1):
+            for oy in range(-reach, reach + 1):
+                for oz in range(-reach, reach + 1):
                     nkey = key + ox * sx + oy * sy + oz
-                    if nkey < key:
-                        continue  # each pair of cells once
-                    d = np.searchsorted(cell_keys, nkey)
-                    if d >= m or cell_keys[d] != nkey:
+                    if nkey <= key:
+                        continue  # each pair of cubes once; a cube is joined already
+                    d = np.searchsorted(cube_keys, nkey)
+                    if d >= m or cube_keys[d] != nkey:
                         continue
-                    for a in range(starts[c], starts[c + 1]):
-                        xa, ya, za = sp[a, 0], sp[a, 1], sp[a, 2]
-                        ra = find_root(parent, a)
-                        lo = a + 1 if d == c else starts[d]
-                        for b in range(lo, starts[d + 1]):
-                            dx = xa - sp[b, 0]
-                            dy = ya - sp[b, 1]
-                            dz = za - sp[b, 2]
-                            if dx * dx + dy * dy + dz * dz <= r2:
-                                rb = find_root(parent, b)
-                                if rb != ra:
-                                    parent[rb] = ra
-    root_of = np.empty(n, dtype=np.int64)
+                    rc = find_root(parent, c)
+                    rd = find_root(parent, d)
+                    if rc != rd and _cubes_touch(sp, starts, c, d, r2):
+                        parent[rd] = rc
+    label_of_root = np.full(m, -1, dtype=np.int64)
+    cube_of = np.empty(n, dtype=np.int64)
     for a in range(n):
-        root_of[order[a]] = find_root(parent, a)
-    label_of_root = np.full(n, -1, dtype=np.int64)
-    labels = np.empty(n, dtype=np.int64)
+        cube_of[order[a]] = cube_of_sorted[a]
     count = 0
     for i in range(n):
-        root = root_of[i]
+        root = find_root(parent, cube_of[i])
         if label_of_root[root] < 0:
             label_of_root[root] = count
             count += 1
@@ -139,8 +161,10 @@ class ClutterMap:
         sums = np.concatenate([self._sums, pts])
         counts = np.concatenate([self._counts, np.ones(len(pts), dtype=np.int64)])
         uniq, inv = np.unique(keys, return_inverse=True)
-        new_sums = np.zeros((len(uniq), 3))
-        np.add.at(new_sums, inv, sums)
+        # per coordinate, the sums in the order of the points (as np.add.at, but faster)
+        new_sums = np.empty((len(uniq), 3))
+        for k in range(3):
+            new_sums[:, k] = np.bincount(inv, weights=sums[:, k], minlength=len(uniq))
         self._keys = uniq
         self._sums = new_sums
         self._counts = np.bincount(inv, weights=counts, minlength=len(uniq)).astype(np.int64)

@@ -141,6 +141,8 @@ class Perception:
             return False
         return bool(
             frame.rgb.shape == before.rgb.shape
+            and frame.depth.shape == before.depth.shape
+            and np.array_equal(frame.depth[::16, ::16], before.depth[::16, ::16])
             and np.array_equal(frame.depth, before.depth)
             and np.array_equal(frame.rgb, before.rgb)
         )

@@ -16,7 +16,7 @@ points lie behind this wall along this ray" is one lookup.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,6 +33,11 @@ class FreeSpaceProfile:
     range_step: float  # metres per range bin
     beyond: np.ndarray  # (A, K + 1) int32: points of bin a at range >= k * range_step
     total: np.ndarray  # (A,) int32: points per azimuth bin
+    centre_rays: np.ndarray = field(init=False, repr=False)  # (A, 2) unit centre rays
+
+    def __post_init__(self) -> None:
+        az = self.bin_centres()
+        self.centre_rays = np.stack([np.cos(az), np.sin(az)], axis=1)
 
     @property
     def n_bins(self) -> int:
@@ -52,7 +57,7 @@ class FreeSpaceProfile:
     def count_beyond(self, bins: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """Observed points of each bin at a range of at least ``ranges`` (same shapes)."""
         k = np.ceil(np.asarray(ranges) / self.range_step).astype(np.int64)
-        k = np.clip(k, 0, self.beyond.shape[1] - 1)
+        np.minimum(np.maximum(k, 0, out=k), self.beyond.shape[1] - 1, out=k)
         return self.beyond[bins, k]
 
 
@@ -118,8 +123,7 @@ def rays_through_segment(
     the margin, measured perpendicular to the wall (``margin + margin_per_m2 * r^2``)
     and converted to a distance along the ray by the incidence angle.
     """
-    az = profile.bin_centres()
-    ray = np.stack([np.cos(az), np.sin(az)], axis=1)
+    ray = profile.centre_rays
     n = np.array([math.cos(alpha), math.sin(alpha)])
     u = np.array([-math.sin(alpha), math.cos(alpha)])
     o = profile.origin
