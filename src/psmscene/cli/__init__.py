@@ -74,7 +74,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     Called without ``argv`` -- as the program, by the ``psmscene`` script or ``python -m
     psmscene`` -- it ends the process itself when the command is done (:func:`exit_now`):
     the interpreter's teardown of numba's and LLVM's objects takes about 0.3 s, a tenth of
-    a short run. Called with a list (tests, notebooks) it returns."""
+    a short run; and it first keeps freed memory in the process for reuse
+    (:func:`psmscene.allocator.keep_freed_memory`: fewer page faults per frame). Called
+    with a list (tests, notebooks) it returns and leaves the allocator as it is."""
+    if argv is None:
+        from psmscene.allocator import keep_freed_memory
+
+        keep_freed_memory()
     code = _run_command(list(sys.argv[1:] if argv is None else argv))
     if argv is None:
         exit_now(code)

@@ -38,8 +38,6 @@ from psmscene.io.trajectory import read_tum_trajectory
 from psmscene.io.tum_lists import associate, read_tum_list, stem_of
 from psmscene.psm.model import Wall
 
-_NVALUES = 1 << 16  # uint16 label values
-
 
 @dataclass(frozen=True, slots=True)
 class FrameScore:
@@ -63,7 +61,7 @@ class FrameScore:
 
 def _compact(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(distinct values ascending, index of each value among them), O(n) for uint16 values."""
-    present = np.bincount(values, minlength=_NVALUES) > 0
+    present = np.bincount(values) > 0  # up to the largest value present
     distinct = np.flatnonzero(present)
     lut = np.cumsum(present) - 1
     return distinct, lut[values]
