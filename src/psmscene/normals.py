@@ -17,6 +17,7 @@ The window is fixed on the grid that is passed in (the ground stage uses a coars
 from __future__ import annotations
 
 import cv2
+import numba as nb
 import numpy as np
 
 
@@ -71,25 +72,57 @@ def integral_normals(
 
     # Tangents on the interior, where all four sample windows exist: centre (i, j) uses
     # the window means at (i, j +- r) and (i +- r, j).
-    ci, cj = slice(r, h - r), slice(r, w - r)
-    hl, hr = (ci, slice(0, w - 2 * r)), (ci, slice(2 * r, w))
-    vu, vd = (slice(0, h - 2 * r), cj), (slice(2 * r, h), cj)
-    thx, thy, thz = mx[hr] - mx[hl], my[hr] - my[hl], mz[hr] - mz[hl]
-    tvx, tvy, tvz = mx[vd] - mx[vu], my[vd] - my[vu], mz[vd] - mz[vu]
-    nx = tvy * thz - tvz * thy
-    ny = tvz * thx - tvx * thz
-    nz = tvx * thy - tvy * thx
-    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-    # Orient towards the camera: n . p < 0 for the centre point.
-    facing = nx * x[ci, cj] + ny * y[ci, cj] + nz * z[ci, cj]
-    scale = np.where(facing > 0, np.float32(-1.0), np.float32(1.0)) / np.maximum(
-        norm, np.float32(1e-12)
-    )
-    good = enough[hl] & enough[hr] & enough[vu] & enough[vd]
-    good &= valid[ci, cj]
-    good &= near_jump[ci, cj] == 0
-    good &= norm > 0
-    scale *= good
-    normals[ci, cj] = cv2.merge([nx * scale, ny * scale, nz * scale])
-    ok[ci, cj] = good
+    _tangent_normals(x, y, z, mx, my, mz, enough, valid, near_jump, r, normals, ok)
     return normals, ok
+
+
+@nb.njit(cache=True)
+def _tangent_normals(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    mx: np.ndarray,
+    my: np.ndarray,
+    mz: np.ndarray,
+    enough: np.ndarray,
+    valid: np.ndarray,
+    near_jump: np.ndarray,
+    r: int,
+    normals: np.ndarray,
+    ok: np.ndarray,
+) -> None:
+    """Into ``normals`` / ``ok`` on the interior (r from each border): the cross product of
+    the vertical and horizontal tangents between the window means, unit, towards the
+    camera; zero where the four windows, the pixel's depth or the absence of a jump fail
+    (float32 throughout, each operation as the vectorised form had it)."""
+    h, w = z.shape
+    one = np.float32(1.0)
+    tiny = np.float32(1e-12)
+    for i in range(r, h - r):
+        for j in range(r, w - r):
+            thx = mx[i, j + r] - mx[i, j - r]
+            thy = my[i, j + r] - my[i, j - r]
+            thz = mz[i, j + r] - mz[i, j - r]
+            tvx = mx[i + r, j] - mx[i - r, j]
+            tvy = my[i + r, j] - my[i - r, j]
+            tvz = mz[i + r, j] - mz[i - r, j]
+            nx = tvy * thz - tvz * thy
+            ny = tvz * thx - tvx * thz
+            nz = tvx * thy - tvy * thx
+            norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+            facing = nx * x[i, j] + ny * y[i, j] + nz * z[i, j]
+            scale = (-one if facing > 0 else one) / max(norm, tiny)
+            good = (
+                enough[i, j - r]
+                and enough[i, j + r]
+                and enough[i - r, j]
+                and enough[i + r, j]
+                and valid[i, j]
+                and near_jump[i, j] == 0
+                and norm > 0
+            )
+            scale = scale * (one if good else np.float32(0.0))
+            normals[i, j, 0] = nx * scale
+            normals[i, j, 1] = ny * scale
+            normals[i, j, 2] = nz * scale
+            ok[i, j] = good

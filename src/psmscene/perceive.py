@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from psmscene.camera import backproject
+from psmscene.camera import backproject, grid_points
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
 from psmscene.frames import (
@@ -209,12 +209,12 @@ class Perception:
         features = self.features(loc, world_from_cam)
         points, valid = loc.points, loc.valid
         k = cfg.freespace.point_stride
-        world_pts = transform_points(world_from_cam, points[::k, ::k][valid[::k, ::k]])
+        world_pts = transform_points(world_from_cam, grid_points(points, valid, k))
         heading = tracked.pose.pose.theta
         fov = loc.frame.camera.horizontal_fov
         profile = build_profile(world_pts, world_from_cam[:2, 3], heading, fov, cfg.freespace)
         fk = cfg.freespace.floor_stride
-        floor_pts = points[::fk, ::fk][loc.ground.mask[::fk, ::fk] & valid[::fk, ::fk]]
+        floor_pts = grid_points(points, loc.ground.mask & valid, fk)
         floor_xy = transform_points(world_from_cam, floor_pts)[:, :2]
         timings = tracked.timings
         timings["features"] = self.clock() - t3

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import itertools
 import time
 from collections.abc import Callable, Iterator
@@ -180,6 +181,9 @@ def run_sequence(
 def run(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     seq = open_source(args.seq, options_from_args(args))
+    # the modules' objects (numpy, numba, psmscene) are there for good: the collector's full
+    # passes during the run need not walk them again (a third of its time)
+    gc.freeze()
     return execute(args, cfg, seq)
 
 

@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from psmscene.camera import grid_points
 from psmscene.config import FeatureConfig
 from psmscene.features.clusters import cluster_grid, full_resolution_count
 from psmscene.features.jlinkage import (
@@ -783,7 +784,7 @@ def detect_ceiling(
     walls, which spread over every height below it, may hold more of the points
     (``ceiling_label_min_share``). Used for the ceiling label (3), not by the features."""
     k = 2
-    sub = np.asarray(points)[::k, ::k][np.asarray(valid)[::k, ::k]]
+    sub = grid_points(np.asarray(points), np.asarray(valid), k)
     if sub.size == 0:
         return None
     row = np.asarray(world_from_camera, dtype=np.float64)[2]
