@@ -26,3 +26,17 @@ def test_subsampled_intrinsics_match_grid() -> None:
     u, v = project(pts.reshape(-1, 3), sub)
     rows, cols = np.mgrid[0:120, 0:160]
     assert np.allclose(u, cols.ravel(), atol=1e-3) and np.allclose(v, rows.ravel(), atol=1e-3)
+
+
+def test_grid_points_are_the_boolean_index_of_the_strided_grid() -> None:
+    from psmscene.camera import grid_points
+
+    rng = np.random.default_rng(1)
+    depth = np.where(rng.random((480, 640)) < 0.7, rng.uniform(0.5, 4.5, (480, 640)), 0)
+    pts = backproject(depth.astype(np.float32), CAM, 2)
+    mask = pts[..., 2] > 0
+    for step in (1, 2, 3, 4):
+        want = pts[::step, ::step][mask[::step, ::step]]
+        got = grid_points(pts, mask, step)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+    assert grid_points(pts, np.zeros_like(mask), 2).shape == (0, 3)

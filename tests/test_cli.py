@@ -51,3 +51,12 @@ def test_a_live_thread_gets_a_normal_exit() -> None:
 
 def test_main_with_a_list_returns(tmp_path: Path) -> None:
     assert main(["info", str(tmp_path / "nope")]) == 2
+
+
+def test_the_allocator_setting_is_accepted_here() -> None:
+    """keep_freed_memory sets glibc's thresholds (Linux) and says whether it could."""
+    import sys
+
+    from psmscene.allocator import keep_freed_memory
+
+    assert keep_freed_memory() is sys.platform.startswith("linux")

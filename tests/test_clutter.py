@@ -44,8 +44,9 @@ def test_components_join_exactly_the_points_within_the_distance() -> None:
     from psmscene.clutter import _components
 
     rng = np.random.default_rng(5)
-    for n, size in ((300, 2.0), (400, 0.6), (50, 10.0)):
-        pts = rng.uniform(-size, size, (n, 3))
+    lattice = np.round(rng.uniform(-0.5, 0.5, (400, 3)), 1)  # pairs at exactly r apart
+    for n, size in ((300, 2.0), (400, 0.6), (50, 10.0), (400, 0.0)):
+        pts = rng.uniform(-size, size, (n, 3)) if size else lattice
         r = 0.1
         d2 = ((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
         parent = list(range(n))

@@ -65,3 +65,24 @@ def test_the_monitor_flags_a_burst_and_accepts_a_lasting_change() -> None:
     assert m.add(DepthNoise(0.05, 5.0)) == (False, 0.0)  # the 5th in a row: the new normal
     assert m.level == 5.0
     assert NoiseMonitor(0.0, 10, 5).add(DepthNoise(1.0, 100.0)) == (False, 0.0)  # 0: off
+
+
+def test_the_compiled_noise_is_the_array_formula_to_the_bit() -> None:
+    """depth_noise (one compiled pass, medians by one partition) against the formula of the
+    module doc written with arrays and np.median, on holes and odd / even counts."""
+    rng = np.random.default_rng(3)
+    scale = 0.6744897501960817 * math.sqrt(6.0)
+    for keep, width in ((1.0, 160), (0.8, 160), (0.5, 159), (0.95, 7)):
+        z = _wall_depth()[:, :width] + rng.normal(0.0, 0.01, (CAM.height, width))
+        z = np.where(rng.random(z.shape) < keep, z, 0).astype(np.float32)
+        z64 = z.astype(np.float64)
+        left, mid, right = z64[:, :-2], z64[:, 1:-1], z64[:, 2:]
+        ok = (left > 0) & (mid > 0) & (right > 0)
+        zm = mid[ok]
+        d2 = np.abs((1.0 / left[ok] - 2.0 / zm + 1.0 / right[ok]) * zm * zm)
+        want = (
+            float(np.median(d2)) / scale,
+            float(np.median(d2 / (S0 + S2 * zm * zm))) / scale,
+        )
+        got = depth_noise(z, S0, S2)
+        assert (got.metres, got.relative) == want
