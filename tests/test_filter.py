@@ -128,10 +128,11 @@ def _corridor_with_a_room_seen_through_a_doorway() -> list[Surface]:
 
 
 def test_the_first_frame_models_every_wall_it_sees() -> None:
-    """Simple hypotheses hold at most three walls, joined at corners; the first frame's MAP
-    is their best child, tested on the same frame."""
+    """With ``first_children`` (off by default): simple hypotheses hold at most three walls,
+    joined at corners; the first frame's MAP is their best child, tested on the same frame."""
     surfaces = _corridor_with_a_room_seen_through_a_doorway()
-    cfg = Config()
+    base = Config()
+    cfg = replace(base, hypotheses=replace(base.hypotheses, first_children=True))
     pts, feats = observe(surfaces, np.zeros(2), 0.0, max_range=6.0)
     assert any(abs(f.alpha) < 0.05 and abs(f.d - 4.6) < 0.05 for f in feats)  # it is seen
     prof = build_profile(pts, np.zeros(2), 0.0, FOV, cfg.freespace)

@@ -425,9 +425,11 @@ class HypothesisConfig:
 
     children_every: int = param(10, "frames", "children are generated every N frames", "II-F")
     first_children: bool = param(
-        True,
+        False,
         "",
-        "when the set had no walls, the simple hypotheses' children are made and tested on the same frame",
+        "when the set had no walls, the simple hypotheses' children are made and tested on the"
+        " same frame (off: it helps the first frame but a wrong wall taken then can stay;"
+        " validation range Scene -1.0)",
     )
     max_hypotheses: int = param(40, "", "cap on the hypothesis set")
     prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
