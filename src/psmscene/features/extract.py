@@ -867,6 +867,19 @@ def _plane_feature(
     return VerticalPlaneFeature(alpha, d, start, end, points, top, visible_top)
 
 
+@nb.njit(cache=True)
+def _plane_tops(feature: np.ndarray, n: int) -> np.ndarray:
+    """(n, w): the top row of plane k's pixels in each image column (-1: none there)."""
+    h, w = feature.shape
+    top = np.full((n, w), -1, dtype=np.int64)
+    for r in range(h):
+        for c in range(w):
+            k = feature[r, c]
+            if k >= 0 and top[k, c] < 0:
+                top[k, c] = r
+    return top
+
+
 def _mark_seen_over(
     vertical: list[VerticalPlaneFeature],
     feature: np.ndarray,
@@ -885,10 +898,10 @@ def _mark_seen_over(
     if not vertical:
         return
     w = feature.shape[1]
-    rows, cols = np.nonzero(feature >= 0)  # row-major: the first hit of a column is its top
-    k = feature[rows, cols].astype(np.int64)
-    key, first = np.unique(k * w + cols, return_index=True)
-    top_r, top_c, kk = rows[first], cols[first], key // w
+    top = _plane_tops(feature, len(vertical))
+    kk, top_c = np.nonzero(top >= 0)  # sorted by (plane, column)
+    top_r = top[kk, top_c]
+    key = kk * w + top_c
     alpha = np.array([f.alpha for f in vertical])
     d = np.array([f.d for f in vertical])
     n = np.stack([np.cos(alpha), np.sin(alpha)], axis=1)[kk]  # (P, 2)
