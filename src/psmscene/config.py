@@ -568,6 +568,9 @@ class OutputConfig:
     ceiling_margin_per_m2: float = param(
         0.003, "m/m^2", "extra ceiling margin per squared metre of depth (sensor noise)"
     )
+    ceiling_detections: int = param(
+        3, "frames", "frames that must have found the ceiling before it is labelled"
+    )
     passage_depth: float = param(
         1.0,
         "m",
@@ -575,9 +578,6 @@ class OutputConfig:
     )
     passage_tolerance: float = param(
         0.3, "m", "a wall that starts this close to a wall line's gap runs on from that gap"
-    )
-    ceiling_detections: int = param(
-        3, "frames", "frames that must have found the ceiling before it is labelled"
     )
     overlays: bool = param(
         True, "", "write overlays/STEM.png: scene labels over the colour frame (--no-overlays)"

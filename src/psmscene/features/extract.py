@@ -905,9 +905,8 @@ def _mark_seen_over(
     alpha = np.array([f.alpha for f in vertical])
     d = np.array([f.d for f in vertical])
     n = np.stack([np.cos(alpha), np.sin(alpha)], axis=1)[kk]  # (P, 2)
-    cam = world_from_camera[:2, 3]
+    rot, cam = world_from_camera[:2, :3], world_from_camera[:2, 3]
     side = np.sign(n @ cam - d[kk])  # the camera's side of each plane's line
-    rot, trans = world_from_camera[:2, :3], world_from_camera[:2, 3]
     seen = np.zeros(key.size, dtype=bool)
     # a column counts where the plane's top is an edge across the image (its neighbour
     # columns' tops within a row), not the steep side edge at an end of the plane, where
@@ -920,7 +919,7 @@ def _mark_seen_over(
     usable = (top_r >= fc.seen_over_rows) & flat
     for j in range(1, fc.seen_over_rows + 1):
         r = np.maximum(top_r - j, 0)
-        xy = pts32[r, top_c].astype(np.float64) @ rot.T + trans
+        xy = pts32[r, top_c].astype(np.float64) @ rot.T + cam
         behind = -side * (np.einsum("pi,pi->p", xy, n) - d[kk])
         seen |= valid[r, top_c] & (behind > fc.seen_over_margin)
     count = np.bincount(kk[usable], minlength=len(vertical))

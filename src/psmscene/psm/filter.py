@@ -104,7 +104,6 @@ class HypothesisFilter:
         self.last_generation = -(10**9)
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
         self._wanted = False  # the last frame asked for generation (a long feature unexplained)
-        self._first_simple: list[PSMHypothesis] | None = None  # this frame's need generation
 
     @classmethod
     def from_config(cls, cfg: Config) -> HypothesisFilter:
@@ -190,10 +189,11 @@ class HypothesisFilter:
         vertical: list[VerticalPlaneFeature],
         profile: FreeSpaceProfile,
         floor: FloorMap | None,
-    ) -> int:
+    ) -> tuple[int, list[PSMHypothesis]]:
         """II-F: simple hypotheses when the set has no walls, else children of the most
         probable hypotheses, every ``children_every`` frames or when the last frame wanted
-        them. Returns the number added."""
+        them. Returns the number added and, when the set had no walls, the simple
+        hypotheses (else [])."""
         p = self.params
         g = p.hypotheses
         candidates = wall_candidates(vertical, g, p.max_height)
@@ -201,20 +201,19 @@ class HypothesisFilter:
         due = frame_index - self.last_generation >= g.children_every
         wanted = self._wanted and frame_index - self.last_generation >= g.need_cooldown
         if not (candidates and (need or due or wanted)):
-            return 0
+            return 0, []
         simple = simple_hypotheses(
             candidates, profile, floor, self.ids, frame_index, g, p.freespace, p.visibility
         )
         if need:
             self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
             generated = len(simple)
-            self._first_simple = simple
         else:
             generated = self._add_children(simple, frame_index, profile, floor)
         self.last_generation = frame_index
         self._dedupe()
         self._normalise()
-        return generated
+        return generated, simple if need else []
 
     def _add_children(
         self,
@@ -335,9 +334,8 @@ class HypothesisFilter:
         cam = profile.origin
         self._refine(vertical, profile)
         repaired = self._repair(profile, floor, frame_index)
-        generated = self._generate(frame_index, vertical, profile, floor)
+        generated, simple = self._generate(frame_index, vertical, profile, floor)
         scores = self._score(vertical, point_sets, cam, heading, fov)
-        simple, self._first_simple = self._first_simple, None
         if simple and self.params.hypotheses.first_children:
             # the set had no walls: the simple hypotheses alone hold at most three walls, so
             # their children (tested on the same frame) give the first frame's MAP all walls

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from psmscene.geometry import angle_difference, signed_distance
 from psmscene.psm.generate import IdSource
 from psmscene.psm.model import PSMHypothesis, Wall
 
@@ -45,11 +46,6 @@ class PassageIds:
         return self.pieces[key]
 
 
-def _side(w: Wall, xy: np.ndarray) -> float:
-    """Signed distance of map point ``xy`` to ``w``'s line."""
-    return float(math.cos(w.alpha) * xy[0] + math.sin(w.alpha) * xy[1] - w.d)
-
-
 def passage_cuts(
     a: Wall, walls: list[Wall], camera_xy: np.ndarray, depth: float, tolerance: float
 ) -> list[float]:
@@ -57,7 +53,7 @@ def passage_cuts(
     each in a gap between two of its segments."""
     if len(a.segments) < 2:
         return []
-    cam = _side(a, camera_xy)
+    cam = float(signed_distance(a.alpha, a.d, camera_xy))
     if abs(cam) < 1e-6:
         return []
     behind = -math.copysign(1.0, cam)
@@ -66,12 +62,11 @@ def passage_cuts(
     for b in walls:
         if b.id == a.id or not b.segments:
             continue
-        angle = abs(math.remainder(b.alpha - a.alpha, math.pi))
-        if angle < _MIN_ANGLE:
+        if angle_difference(a.alpha, b.alpha) < _MIN_ANGLE:
             continue
         for s in b.segments:
             ends = b.point(np.array([s.start.t, s.end.t]))
-            dist = np.array([_side(a, e) for e in ends]) * behind  # > 0: behind a
+            dist = signed_distance(a.alpha, a.d, ends) * behind  # > 0: behind a
             near = int(np.argmin(np.abs(dist)))
             if abs(dist[near]) > tolerance or dist[1 - near] <= depth:
                 continue
