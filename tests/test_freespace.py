@@ -3,8 +3,15 @@ import math
 import numpy as np
 from map_scenes import Surface, observe
 
+from psmscene.camera import cached_pixel_rays
 from psmscene.config import FreeSpaceConfig
-from psmscene.psm.freespace import build_profile, rays_through_segment, violated_intervals
+from psmscene.frames import CameraIntrinsics
+from psmscene.psm.freespace import (
+    build_profile,
+    empty_rays,
+    rays_through_segment,
+    violated_intervals,
+)
 
 CFG = FreeSpaceConfig()
 FOV = math.radians(57)
@@ -58,3 +65,71 @@ def test_box_front_wall_is_violated_above_the_box() -> None:
     prof = build_profile(np.vstack([pts, above]), cam, math.pi / 2, FOV, CFG)
     rays = rays_through_segment(prof, math.pi / 2, 1.2, -0.4, 0.4, CFG)
     assert rays.violated.mean() > 0.8
+
+
+# ---------------------------------------------------------------- rays that come back empty
+
+CAMERA = CameraIntrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
+EYE = 0.8  # m above the floor
+# camera looking along world +x, level: camera x (right) = world -y, camera y (down) = -z
+WORLD_FROM_CAMERA = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, EYE], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+def _gap_frame(gap: tuple[float, float] | None, wall_x: float = 3.0, reach: float = 4.2):
+    """A wall across the view at x = wall_x with an opening at y in ``gap`` and nothing
+    within range behind it: rays through the opening above the horizon come back empty.
+    Returns the profile with its empty rays (the frame's farthest points at ``reach``)."""
+    rx, ry = cached_pixel_rays(CAMERA, 2)
+    d = np.stack([rx, ry, np.ones_like(rx)], axis=-1) @ WORLD_FROM_CAMERA[:3, :3].T
+    y_at_wall = wall_x * d[..., 1] / d[..., 0]
+    through = np.zeros(rx.shape, dtype=bool)
+    if gap is not None:
+        through = (y_at_wall > gap[0]) & (y_at_wall < gap[1]) & (d[..., 2] >= 0.0)
+    valid = ~through
+    ys = np.linspace(-1.5, 1.5, 300)
+    wall = np.array([[wall_x, y, z] for y in ys for z in (0.3, 1.0, 1.6)])
+    far = np.array([[math.sqrt(reach**2 - 4.0), 2.0, EYE]])  # the farthest point seen, aside
+    pts = np.vstack([wall, np.repeat(far, 10, axis=0)])
+    prof = build_profile(pts, WORLD_FROM_CAMERA[:2, 3], 0.0, CAMERA.horizontal_fov, CFG)
+    prof.empty = empty_rays(prof, (rx, ry), valid, WORLD_FROM_CAMERA, pts, CFG)
+    return prof
+
+
+def test_an_opening_beyond_the_sensor_range_is_seen_through() -> None:
+    # nothing returns through the opening although the sensor reached 4.2 m: a wall across
+    # it at 3 m would have been seen, so the opening is free space
+    prof = _gap_frame((-0.6, 0.6))
+    rays = rays_through_segment(prof, 0.0, 3.0, -1.5, 1.5, CFG)
+    iv = violated_intervals(rays, CFG)
+    assert len(iv) == 1
+    lo, hi = iv[0]
+    assert -0.7 < lo < -0.5 and 0.5 < hi < 0.7
+
+
+def test_a_wall_with_its_returns_is_not_seen_through() -> None:
+    prof = _gap_frame(None)
+    rays = rays_through_segment(prof, 0.0, 3.0, -1.5, 1.5, CFG)
+    assert rays.bins.size > 50 and not rays.violated.any()
+
+
+def test_empty_rays_beyond_the_reach_of_the_sensor_say_nothing() -> None:
+    # the sensor reached only 3.2 m this frame: a wall at 3 m (up to 3.2 m along the rays
+    # that would meet it below 2 m) may simply be out of range
+    prof = _gap_frame((-0.6, 0.6), reach=3.2)
+    rays = rays_through_segment(prof, 0.0, 3.0, -1.5, 1.5, CFG)
+    assert not rays.violated.any()
+
+
+def test_a_narrow_hole_is_not_an_opening() -> None:
+    prof = _gap_frame((-0.05, 0.05))
+    rays = rays_through_segment(prof, 0.0, 3.0, -1.5, 1.5, CFG)
+    assert violated_intervals(rays, CFG) == []
+
+
+def test_empty_rays_at_a_grazing_angle_say_nothing() -> None:
+    # a side wall along the view (y = 1 m), where a real wall drops out at grazing incidence
+    prof = _gap_frame((-3.0, 3.0))
+    rays = rays_through_segment(prof, math.pi / 2, 1.0, 2.5, 6.0, CFG)
+    assert not rays.violated.any()

@@ -21,16 +21,17 @@ def far_wall(gap: tuple[float, float]) -> Wall:
     return w
 
 
-def side(wall_id: int, y: float, depth: float) -> Wall:
-    """A wall on y = const from the far wall's line back to x = 3 + depth (behind it)."""
-    w = Wall.through(wall_id, (3.0, y), (3.0 + depth, y), D, I)
+def side(wall_id: int, y: float, depth: float, far: EndpointType = I) -> Wall:
+    """A wall on y = const from the far wall's line back to x = 3 + depth (behind it), its
+    far end of type ``far`` (indefinite: not seen to end)."""
+    w = Wall.through(wall_id, (3.0, y), (3.0 + depth, y), D, far)
     w.segments[0].start.partner = 0 if w.segments[0].start.t < w.segments[0].end.t else None
     return w
 
 
 def parted(*walls: Wall) -> PSMHypothesis:
     return parted_at_passages(
-        PSMHypothesis(0, list(walls)), CAMERA, PassageIds(IdSource(0, 100)), 1.0, 0.3
+        PSMHypothesis(0, list(walls)), CAMERA, PassageIds(IdSource(0, 100)), 1.0, 0.3, 0.3
     )
 
 
@@ -47,13 +48,21 @@ def test_a_corridor_opening_off_a_wall_parts_it_in_two() -> None:
     "others",
     [
         [],  # a doorway: nothing runs on behind its sides
-        [side(1, -1.0, 0.5), side(2, 1.0, 0.5)],  # a niche 0.5 m deep
+        [side(1, -1.0, 0.5, D), side(2, 1.0, 0.5, D)],  # a niche 0.5 m deep, its back seen
+        [side(1, -1.0, 0.2), side(2, 1.0, 0.2)],  # sides seen 0.2 m deep, not seen to end
     ],
 )
 def test_a_doorway_or_a_niche_does_not_part_the_wall(others: list[Wall]) -> None:
     out = parted(far_wall((-1.0, 1.0)), *others)
     lines = [w for w in out.walls if abs(w.alpha) < 0.1]
     assert len(lines) == 1 and len(lines[0].segments) == 2
+
+
+def test_a_passage_seen_shallower_than_its_depth_parts_the_wall_if_its_sides_run_on() -> None:
+    """Side walls seen 0.6 m deep that were not seen to end (the sensor's range ends there):
+    a passage, not a niche (whose sides end at its back wall)."""
+    out = parted(far_wall((-1.0, 1.0)), side(1, -1.0, 0.6), side(2, 1.0, 0.6))
+    assert len([w for w in out.walls if abs(w.alpha) < 0.1]) == 2
 
 
 def test_walls_running_on_in_front_of_the_line_do_not_part_it() -> None:

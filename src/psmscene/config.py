@@ -539,6 +539,29 @@ class FreeSpaceConfig:
     floor_offset: float = param(0.15, "m", "floor seen this far on both sides of a line: open")
     floor_min_share: float = param(0.5, "", "over at least this share of the stretch")
     floor_end_gap: float = param(0.1, "m", "a wall end's first stretch is not tested (noise)")
+    empty_share: float = param(
+        0.3, "", "share of a ray bin's rays meeting a wall that came back empty: seen through"
+    )
+    empty_min_rays: int = param(6, "rays", "empty rays of a bin for it to be seen through")
+    empty_wall_height: float = param(
+        2.0, "m", "rays are counted where they would meet a wall below this height"
+    )
+    empty_reach_share: float = param(
+        0.9, "", "a wall is tested for empty rays within this share of the frame's reach"
+    )
+    empty_reach_quantile: float = param(
+        0.999, "", "the frame's reach: this quantile of its points' distances from the camera"
+    )
+    empty_max_incidence: float = param(
+        60.0, "deg", "rays meeting a wall more obliquely than this are not tested (dropouts)"
+    )
+    empty_min_range: float = param(0.8, "m", "walls nearer than this are not tested")
+    empty_min_width: float = param(
+        0.25, "m", "empty rays must run on this far along a wall's line (holes, shadows)"
+    )
+    empty_tan_step: float = param(0.01, "", "tan(elevation) per elevation bin of empty rays")
+    empty_max_tan: float = param(1.0, "", "rays steeper than this tan(elevation) are not used")
+    empty_row_stride: int = param(2, "", "every n-th row of the working grid gives rays")
 
 
 @dataclass
@@ -578,6 +601,11 @@ class OutputConfig:
     )
     passage_tolerance: float = param(
         0.3, "m", "a wall that starts this close to a wall line's gap runs on from that gap"
+    )
+    passage_open_depth: float = param(
+        0.3,
+        "m",
+        "... or runs on behind it this far and has not been seen to end (its far end open)",
     )
     overlays: bool = param(
         True, "", "write overlays/STEM.png: scene labels over the colour frame (--no-overlays)"

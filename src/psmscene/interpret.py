@@ -145,7 +145,12 @@ class Interpreter:
         """``h`` as the outputs show it: walls parted at passages (psm.passages)."""
         out = self.cfg.output
         return parted_at_passages(
-            h, world_from_camera[:2, 3], self.passage_ids, out.passage_depth, out.passage_tolerance
+            h,
+            world_from_camera[:2, 3],
+            self.passage_ids,
+            out.passage_depth,
+            out.passage_tolerance,
+            out.passage_open_depth,
         )
 
     def _result(self, p: Percept, step: FilterStep, timings: dict[str, float]) -> FrameResult:

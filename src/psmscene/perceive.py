@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from psmscene.camera import backproject, grid_points
+from psmscene.camera import backproject, cached_pixel_rays, grid_points
 from psmscene.config import Config
 from psmscene.features.extract import extract_features
 from psmscene.frames import (
@@ -33,7 +33,7 @@ from psmscene.geometry import Pose2, transform_points
 from psmscene.ground import GroundEstimator
 from psmscene.noise import DepthNoise, NoiseMonitor, depth_noise
 from psmscene.pose import PoseTracker
-from psmscene.psm.freespace import FreeSpaceProfile, build_profile
+from psmscene.psm.freespace import FreeSpaceProfile, build_profile, empty_rays
 
 
 @dataclass(slots=True)
@@ -213,6 +213,11 @@ class Perception:
         heading = tracked.pose.pose.theta
         fov = loc.frame.camera.horizontal_fov
         profile = build_profile(world_pts, world_from_cam[:2, 3], heading, fov, cfg.freespace)
+        if cfg.freespace.empty_share <= 1.0:
+            rays = cached_pixel_rays(loc.frame.camera, cfg.grid.stride)
+            profile.empty = empty_rays(
+                profile, rays, valid, world_from_cam, world_pts, cfg.freespace
+            )
         fk = cfg.freespace.floor_stride
         floor_pts = grid_points(points, loc.ground.mask & valid, fk)
         floor_xy = transform_points(world_from_cam, floor_pts)[:, :2]

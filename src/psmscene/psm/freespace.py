@@ -11,6 +11,13 @@ Every valid point of a frame (ground included) is binned on the ground-plane map
 azimuth from the camera's map position and its horizontal range. For each azimuth bin,
 ``beyond[a, k]`` counts the points at range >= k * range_step, so "how many observed
 points lie behind this wall along this ray" is one lookup.
+
+A ray with *no* return is evidence too: the sensor saw nothing along it out to its range.
+If the sensor showed this frame that it reaches farther than a wall would stand (points
+observed beyond it), a wall there would have returned the ray. :class:`EmptyRays` bins the
+working grid's rays above the horizon by azimuth and elevation, with and without a return,
+so that "most rays that would meet this wall below ``empty_wall_height`` came back empty"
+is one lookup too (see :func:`rays_through_segment`).
 """
 
 from __future__ import annotations
@@ -24,6 +31,24 @@ from psmscene.config import FreeSpaceConfig
 
 
 @dataclass(slots=True)
+class EmptyRays:
+    """A frame's rays above the horizon by azimuth bin and elevation, and which came back
+    empty (no depth reading)."""
+
+    tan_step: float  # tan(elevation) per elevation bin
+    empty_below: np.ndarray  # (A, T + 1) int32: empty rays of bin a with tan(e) < k * tan_step
+    all_below: np.ndarray  # (A, T + 1) int32: all rays of bin a with tan(e) < k * tan_step
+    reach: float  # m, ray length the sensor reached in this frame (a high quantile)
+    eye_height: float  # m, the camera centre above the floor
+
+    def counts(self, bins: np.ndarray, max_tan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(empty, all) rays of each bin with 0 <= tan(elevation) < max_tan."""
+        k = np.floor(np.asarray(max_tan) / self.tan_step).astype(np.int64)
+        np.minimum(np.maximum(k, 0, out=k), self.all_below.shape[1] - 1, out=k)
+        return self.empty_below[bins, k], self.all_below[bins, k]
+
+
+@dataclass(slots=True)
 class FreeSpaceProfile:
     """Azimuth-binned range histogram of one frame's observed points (world map frame)."""
 
@@ -33,6 +58,7 @@ class FreeSpaceProfile:
     range_step: float  # metres per range bin
     beyond: np.ndarray  # (A, K + 1) int32: points of bin a at range >= k * range_step
     total: np.ndarray  # (A,) int32: points per azimuth bin
+    empty: EmptyRays | None = None  # rays without a return (None: not used)
     centre_rays: np.ndarray = field(init=False, repr=False)  # (A, 2) unit centre rays
 
     def __post_init__(self) -> None:
@@ -97,6 +123,52 @@ def build_profile(
     return FreeSpaceProfile(origin, az_start, az_step, cfg.range_step, beyond, total)
 
 
+def empty_rays(
+    profile: FreeSpaceProfile,
+    rays_camera: tuple[np.ndarray, np.ndarray],
+    valid: np.ndarray,
+    world_from_camera: np.ndarray,
+    points_world: np.ndarray,
+    cfg: FreeSpaceConfig,
+) -> EmptyRays:
+    """Bin the working grid's rays above the horizon (every ``empty_row_stride``-th row, every
+    column) by the profile's azimuth bins and by tan(elevation), counting those without a
+    return. ``rays_camera`` are the grid's normalised ray coordinates (x/z, y/z), ``valid``
+    its pixels with a reading, ``points_world`` the frame's observed points (for the reach:
+    the ``empty_reach_quantile`` of their distances from the camera)."""
+    k = cfg.empty_row_stride
+    rx = np.asarray(rays_camera[0][::k], dtype=np.float64)
+    ry = np.asarray(rays_camera[1][::k], dtype=np.float64)
+    rot = np.asarray(world_from_camera, dtype=np.float64)[:3, :3]
+    dx = rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2]
+    dy = rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2]
+    dz = rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2]
+    horiz = np.hypot(dx, dy)
+    tan_e = dz / np.maximum(horiz, 1e-9)
+    n_tan = max(1, math.ceil(cfg.empty_max_tan / cfg.empty_tan_step))
+    up = (tan_e >= 0.0) & (tan_e < n_tan * cfg.empty_tan_step)
+    az = np.arctan2(dy[up], dx[up])
+    a_idx = profile.bin_of(az)
+    t_idx = (tan_e[up] / cfg.empty_tan_step).astype(np.int64)
+    empty = ~np.asarray(valid[::k], dtype=bool)[up]
+    inside = a_idx >= 0
+    flat = a_idx[inside] * n_tan + t_idx[inside]
+    size = profile.n_bins * n_tan
+    hist_all = np.bincount(flat, minlength=size).reshape(profile.n_bins, n_tan)
+    hist_empty = np.bincount(flat[empty[inside]], minlength=size).reshape(profile.n_bins, n_tan)
+    all_below = np.zeros((profile.n_bins, n_tan + 1), dtype=np.int32)
+    empty_below = np.zeros((profile.n_bins, n_tan + 1), dtype=np.int32)
+    np.cumsum(hist_all, axis=1, out=all_below[:, 1:])
+    np.cumsum(hist_empty, axis=1, out=empty_below[:, 1:])
+    eye = np.asarray(world_from_camera, dtype=np.float64)[:3, 3]
+    pts = np.asarray(points_world, dtype=np.float64)
+    reach = 0.0
+    if pts.shape[0]:
+        dist = np.sqrt(((pts - eye[None, :]) ** 2).sum(axis=1))
+        reach = float(np.quantile(dist, cfg.empty_reach_quantile))
+    return EmptyRays(cfg.empty_tan_step, empty_below, all_below, reach, float(eye[2]))
+
+
 @dataclass(slots=True)
 class SegmentRays:
     """The profile's rays that cross one wall segment."""
@@ -140,7 +212,55 @@ def rays_through_segment(
     behind = profile.count_beyond(bins, lam_b + margin)
     total = profile.total[bins]
     violated = (behind >= cfg.min_points) & (behind >= cfg.min_share * np.maximum(total, 1))
-    return SegmentRays(bins, t_hit[bins], lam_b, behind, total, violated)
+    t_b = t_hit[bins]
+    if profile.empty is not None and bins.size:
+        violated |= _seen_empty(profile.empty, bins, t_b, lam_b, np.abs(cos_inc[bins]), cfg)
+    return SegmentRays(bins, t_b, lam_b, behind, total, violated)
+
+
+def _seen_empty(
+    empty: EmptyRays,
+    bins: np.ndarray,
+    t: np.ndarray,
+    lam: np.ndarray,
+    cos_inc: np.ndarray,
+    cfg: FreeSpaceConfig,
+) -> np.ndarray:
+    """Rays (profile bins crossing a wall at along-line ``t``, range ``lam``) along which the
+    wall would have been seen but the sensor returned nothing: of the rays of the bin that
+    would meet the wall between the camera's height and ``empty_wall_height``, at least
+    ``empty_min_rays`` and ``empty_share`` came back empty, the wall is within
+    ``empty_reach_share`` of the frame's reach and not seen at a grazing angle (where a real
+    wall drops out), and such rays run on for ``empty_min_width`` along the line (a speckle
+    hole or a projector shadow is narrower)."""
+    max_tan = np.minimum((cfg.empty_wall_height - empty.eye_height) / lam, cfg.empty_max_tan)
+    n_empty, n_all = empty.counts(bins, max_tan)
+    far_end = lam * np.sqrt(1.0 + np.maximum(max_tan, 0.0) ** 2)
+    seen = (
+        (max_tan > 0.0)
+        & (lam >= cfg.empty_min_range)
+        & (far_end <= cfg.empty_reach_share * empty.reach)
+        & (cos_inc >= math.cos(math.radians(cfg.empty_max_incidence)))
+        & (n_empty >= cfg.empty_min_rays)
+        & (n_empty >= cfg.empty_share * np.maximum(n_all, 1))
+    )
+    if not seen.any():
+        return seen
+    # keep runs of consecutive bins at least empty_min_width long along the line
+    out = np.zeros_like(seen)
+    n = seen.size
+    i = 0
+    while i < n:
+        if not seen[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and seen[j + 1] and bins[j + 1] == bins[j] + 1:
+            j += 1
+        if abs(float(t[j] - t[i])) >= cfg.empty_min_width:
+            out[i : j + 1] = True
+        i = j + 1
+    return out
 
 
 def violated_intervals(rays: SegmentRays, cfg: FreeSpaceConfig) -> list[tuple[float, float]]:

@@ -9,8 +9,10 @@ niche's sides end within ``output.passage_depth``.
 The rule, on the model alone (no look at the data): wall A is cut in the gap between two of
 its segments where another wall B, at least 45 degrees to A, has a segment that starts
 within ``output.passage_tolerance`` of A's line and runs on behind A (on the side away from
-the camera) for more than ``output.passage_depth``. The camera has seen B there through the
-gap, so the gap is the mouth of a passage. The pieces are separate walls of the output
+the camera) for more than ``output.passage_depth`` -- or for more than
+``output.passage_open_depth`` with its far end indefinite (not seen to end: the sensor's
+range or the view ends there, where a niche's sides would end at its back wall). The
+camera has seen B there through the gap, so the gap is the mouth of a passage. The pieces are separate walls of the output
 model; the first keeps A's id, each later one gets an id of its own for the rest of the
 run (:class:`PassageIds`).
 """
@@ -24,7 +26,7 @@ import numpy as np
 
 from psmscene.geometry import angle_difference, signed_distance
 from psmscene.psm.generate import IdSource
-from psmscene.psm.model import PSMHypothesis, Wall
+from psmscene.psm.model import EndpointType, PSMHypothesis, Wall
 
 _MIN_ANGLE = math.radians(45.0)
 
@@ -47,7 +49,12 @@ class PassageIds:
 
 
 def passage_cuts(
-    a: Wall, walls: list[Wall], camera_xy: np.ndarray, depth: float, tolerance: float
+    a: Wall,
+    walls: list[Wall],
+    camera_xy: np.ndarray,
+    depth: float,
+    tolerance: float,
+    open_depth: float = math.inf,
 ) -> list[float]:
     """Along-line coordinates t on ``a`` where a passage opens off it (module docstring),
     each in a gap between two of its segments."""
@@ -68,7 +75,10 @@ def passage_cuts(
             ends = b.point(np.array([s.start.t, s.end.t]))
             dist = signed_distance(a.alpha, a.d, ends) * behind  # > 0: behind a
             near = int(np.argmin(np.abs(dist)))
-            if abs(dist[near]) > tolerance or dist[1 - near] <= depth:
+            far_end = s.start if near == 1 else s.end
+            far_open = far_end.type is EndpointType.INDEFINITE
+            runs_on = dist[1 - near] > depth or (far_open and dist[1 - near] > open_depth)
+            if abs(dist[near]) > tolerance or not runs_on:
                 continue
             t = float(a.along(ends[near][None, :])[0])
             for lo, hi in gaps:
@@ -93,12 +103,15 @@ def parted_at_passages(
     piece_ids: PassageIds,
     depth: float,
     tolerance: float,
+    open_depth: float = math.inf,
 ) -> PSMHypothesis:
     """A copy of ``h`` whose walls are parted where a passage opens off them (module
     docstring); corner partners are moved to the piece that holds the corner. ``h``
     itself is returned when no wall is parted."""
     cuts = {
-        w.id: c for w in h.walls if (c := passage_cuts(w, h.walls, camera_xy, depth, tolerance))
+        w.id: c
+        for w in h.walls
+        if (c := passage_cuts(w, h.walls, camera_xy, depth, tolerance, open_depth))
     }
     if not cuts:
         return h
