@@ -93,7 +93,7 @@ def _gap_frame(gap: tuple[float, float] | None, wall_x: float = 3.0, reach: floa
     far = np.array([[math.sqrt(reach**2 - 4.0), 2.0, EYE]])  # the farthest point seen, aside
     pts = np.vstack([wall, np.repeat(far, 10, axis=0)])
     prof = build_profile(pts, WORLD_FROM_CAMERA[:2, 3], 0.0, CAMERA.horizontal_fov, CFG)
-    prof.empty = empty_rays(prof, (rx, ry), valid, WORLD_FROM_CAMERA, pts, CFG)
+    prof.empty = empty_rays(prof, (rx, ry), valid, WORLD_FROM_CAMERA, CAMERA.fx, 2, CFG)
     return prof
 
 
@@ -133,3 +133,13 @@ def test_empty_rays_at_a_grazing_angle_say_nothing() -> None:
     prof = _gap_frame((-3.0, 3.0))
     rays = rays_through_segment(prof, math.pi / 2, 1.0, 2.5, 6.0, CFG)
     assert not rays.violated.any()
+
+
+def test_a_shadow_beside_a_near_object_is_not_an_opening() -> None:
+    # 0.28 m of wall without readings, but only 0.09 rad wide in the image between readings:
+    # the projector's shadow beside a near object looks like this
+    prof = _gap_frame((-0.14, 0.14))
+    rays = rays_through_segment(prof, 0.0, 3.0, -1.5, 1.5, CFG)
+    assert violated_intervals(rays, CFG) == []
+    wide = _gap_frame((-0.3, 0.3))  # 0.2 rad: an opening
+    assert len(violated_intervals(rays_through_segment(wide, 0.0, 3.0, -1.5, 1.5, CFG), CFG)) == 1

@@ -550,7 +550,7 @@ class FreeSpaceConfig:
         0.9, "", "a wall is tested for empty rays within this share of the frame's reach"
     )
     empty_reach_quantile: float = param(
-        0.999, "", "the frame's reach: this quantile of its points' distances from the camera"
+        0.999, "", "the frame's reach: this quantile of its points' horizontal ranges"
     )
     empty_max_incidence: float = param(
         60.0, "deg", "rays meeting a wall more obliquely than this are not tested (dropouts)"
@@ -558,6 +558,9 @@ class FreeSpaceConfig:
     empty_min_range: float = param(0.8, "m", "walls nearer than this are not tested")
     empty_min_width: float = param(
         0.25, "m", "empty rays must run on this far along a wall's line (holes, shadows)"
+    )
+    empty_min_run: float = param(
+        0.1, "rad", "empty pixels count in runs along a row this wide (holes, shadows: narrower)"
     )
     empty_tan_step: float = param(0.01, "", "tan(elevation) per elevation bin of empty rays")
     empty_max_tan: float = param(1.0, "", "rays steeper than this tan(elevation) are not used")

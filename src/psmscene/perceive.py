@@ -215,8 +215,9 @@ class Perception:
         profile = build_profile(world_pts, world_from_cam[:2, 3], heading, fov, cfg.freespace)
         if cfg.freespace.empty_share <= 1.0:
             rays = cached_pixel_rays(loc.frame.camera, cfg.grid.stride)
+            camera = loc.frame.camera
             profile.empty = empty_rays(
-                profile, rays, valid, world_from_cam, world_pts, cfg.freespace
+                profile, rays, valid, world_from_cam, camera.fx, cfg.grid.stride, cfg.freespace
             )
         fk = cfg.freespace.floor_stride
         floor_pts = grid_points(points, loc.ground.mask & valid, fk)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 
 from psmscene.config import FreeSpaceConfig
@@ -128,45 +129,111 @@ def empty_rays(
     rays_camera: tuple[np.ndarray, np.ndarray],
     valid: np.ndarray,
     world_from_camera: np.ndarray,
-    points_world: np.ndarray,
+    fx: float,
+    stride: int,
     cfg: FreeSpaceConfig,
 ) -> EmptyRays:
     """Bin the working grid's rays above the horizon (every ``empty_row_stride``-th row, every
     column) by the profile's azimuth bins and by tan(elevation), counting those without a
     return. ``rays_camera`` are the grid's normalised ray coordinates (x/z, y/z), ``valid``
-    its pixels with a reading, ``points_world`` the frame's observed points (for the reach:
-    the ``empty_reach_quantile`` of their distances from the camera)."""
+    its pixels with a reading, ``fx`` the focal length (px) and ``stride`` the grid's. Only a
+    run of empty pixels along a row at least ``empty_min_run`` wide counts (a speckle hole or
+    the projector's shadow beside a near object is narrower). The reach is the
+    ``empty_reach_quantile`` of the profile's horizontal ranges of observed points."""
     k = cfg.empty_row_stride
-    rx = np.asarray(rays_camera[0][::k], dtype=np.float64)
-    ry = np.asarray(rays_camera[1][::k], dtype=np.float64)
-    rot = np.asarray(world_from_camera, dtype=np.float64)[:3, :3]
-    dx = rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2]
-    dy = rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2]
-    dz = rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2]
-    horiz = np.hypot(dx, dy)
-    tan_e = dz / np.maximum(horiz, 1e-9)
     n_tan = max(1, math.ceil(cfg.empty_max_tan / cfg.empty_tan_step))
-    up = (tan_e >= 0.0) & (tan_e < n_tan * cfg.empty_tan_step)
-    az = np.arctan2(dy[up], dx[up])
-    a_idx = profile.bin_of(az)
-    t_idx = (tan_e[up] / cfg.empty_tan_step).astype(np.int64)
-    empty = ~np.asarray(valid[::k], dtype=bool)[up]
-    inside = a_idx >= 0
-    flat = a_idx[inside] * n_tan + t_idx[inside]
-    size = profile.n_bins * n_tan
-    hist_all = np.bincount(flat, minlength=size).reshape(profile.n_bins, n_tan)
-    hist_empty = np.bincount(flat[empty[inside]], minlength=size).reshape(profile.n_bins, n_tan)
+    hist_all = np.zeros((profile.n_bins, n_tan), dtype=np.int32)
+    hist_empty = np.zeros((profile.n_bins, n_tan), dtype=np.int32)
+    _bin_rays(
+        np.ascontiguousarray(rays_camera[0][0], dtype=np.float64),
+        np.ascontiguousarray(rays_camera[1][::k, 0], dtype=np.float64),
+        np.ascontiguousarray(valid[::k]),
+        np.ascontiguousarray(np.asarray(world_from_camera, dtype=np.float64)[:3, :3]),
+        profile.az_start,
+        profile.az_step,
+        cfg.empty_tan_step,
+        max(1, round(cfg.empty_min_run * fx / stride)),
+        hist_all,
+        hist_empty,
+    )
     all_below = np.zeros((profile.n_bins, n_tan + 1), dtype=np.int32)
     empty_below = np.zeros((profile.n_bins, n_tan + 1), dtype=np.int32)
     np.cumsum(hist_all, axis=1, out=all_below[:, 1:])
     np.cumsum(hist_empty, axis=1, out=empty_below[:, 1:])
-    eye = np.asarray(world_from_camera, dtype=np.float64)[:3, 3]
-    pts = np.asarray(points_world, dtype=np.float64)
-    reach = 0.0
-    if pts.shape[0]:
-        dist = np.sqrt(((pts - eye[None, :]) ** 2).sum(axis=1))
-        reach = float(np.quantile(dist, cfg.empty_reach_quantile))
-    return EmptyRays(cfg.empty_tan_step, empty_below, all_below, reach, float(eye[2]))
+    eye = float(np.asarray(world_from_camera, dtype=np.float64)[2, 3])
+    return EmptyRays(cfg.empty_tan_step, empty_below, all_below, _reach(profile, cfg), eye)
+
+
+def _reach(profile: FreeSpaceProfile, cfg: FreeSpaceConfig) -> float:
+    """The ``empty_reach_quantile`` of the profile's horizontal ranges (from its histogram)."""
+    per_range = profile.beyond.sum(axis=0, dtype=np.int64)  # points at range >= k * step
+    n = int(per_range[0])
+    if n == 0:
+        return 0.0
+    # the first range bin with at most (1 - q) of the points at or beyond it
+    k = int(np.searchsorted(-per_range, -(1.0 - cfg.empty_reach_quantile) * n, side="right"))
+    return max(0, k - 1) * profile.range_step
+
+
+@nb.njit(cache=True)
+def _bin_rays(
+    rx: np.ndarray,
+    ry: np.ndarray,
+    valid: np.ndarray,
+    rot: np.ndarray,
+    az_start: float,
+    az_step: float,
+    tan_step: float,
+    min_run: int,
+    hist_all: np.ndarray,
+    hist_empty: np.ndarray,
+) -> None:
+    """Count the grid's rays above the horizon per (azimuth bin, tan(elevation) bin), all and
+    those without a reading in a long run (:func:`empty_rays`; a pixel without a reading in
+    a short run counts as neither)."""
+    n_bins, n_tan = hist_all.shape
+    two_pi = 2.0 * math.pi
+    n_u = rx.shape[0]
+    empty = np.zeros(n_u, dtype=np.bool_)
+    for v in range(ry.shape[0]):
+        y = ry[v]
+        # empty: in a run of pixels without a reading that is at least min_run long or
+        # runs to the image's side (shorter runs between readings: holes, shadows)
+        u = 0
+        while u < n_u:
+            if valid[v, u]:
+                empty[u] = False
+                u += 1
+                continue
+            w = u
+            while w < n_u and not valid[v, w]:
+                w += 1
+            keep = w - u >= min_run or u == 0 or w == n_u
+            for q in range(u, w):
+                empty[q] = keep
+            u = w
+        for u in range(n_u):
+            x = rx[u]
+            dz = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]
+            if dz < 0.0:
+                continue
+            dx = rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]
+            dy = rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]
+            horiz = math.sqrt(dx * dx + dy * dy)
+            if horiz <= 1e-9:
+                continue
+            ti = int(dz / horiz / tan_step)
+            if ti >= n_tan:
+                continue
+            rel = math.atan2(dy, dx) - az_start
+            rel -= two_pi * math.floor(rel / two_pi)
+            ai = math.floor(rel / az_step)
+            if ai < 0 or ai >= n_bins:
+                continue
+            if valid[v, u] or empty[u]:
+                hist_all[ai, ti] += 1
+            if empty[u]:
+                hist_empty[ai, ti] += 1
 
 
 @dataclass(slots=True)
