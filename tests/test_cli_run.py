@@ -190,6 +190,7 @@ def test_summary_counts_frames_with_far_noisier_depth(
 # imported by none of a run's stages: each costs start-up time (issue 13)
 NOT_IMPORTED_BY_RUN = (
     "matplotlib",
+    "scipy.linalg",  # numba checks for BLAS with scipy.linalg.cython_blas (psmscene.jit)
     "scipy.optimize",
     "scipy.spatial",
     "tqdm",

@@ -8,12 +8,12 @@ the explored volume, not by the number of frames.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from psmscene.config import LikelihoodConfig, OutputConfig
 from psmscene.features.unionfind import find_root
 from psmscene.frames import ClutterRegion
+from psmscene.jit import nb
 from psmscene.psm.explain import points_explained_by_wall
 from psmscene.psm.model import PSMHypothesis
 

@@ -21,11 +21,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from psmscene.config import PoseConfig
 from psmscene.frames import CameraIntrinsics
 from psmscene.geometry import Pose2
+from psmscene.jit import njit
 
 
 @dataclass(slots=True)

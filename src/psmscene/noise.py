@@ -17,8 +17,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
+
+from psmscene.jit import nb
 
 #: median |N(0, 1)| = 0.6745: the median absolute value of a standard normal
 _MAD_NORMAL = 0.6744897501960817

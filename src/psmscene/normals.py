@@ -17,8 +17,9 @@ The window is fixed on the grid that is passed in (the ground stage uses a coars
 from __future__ import annotations
 
 import cv2
-import numba as nb
 import numpy as np
+
+from psmscene.jit import nb
 
 
 def integral_normals(

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from psmscene.camera import cached_pixel_rays
@@ -29,6 +28,7 @@ from psmscene.frames import (
     FrameFeatures,
     PixelKind,
 )
+from psmscene.jit import nb
 from psmscene.psm.model import EndpointType, PSMHypothesis
 
 

@@ -24,11 +24,11 @@ from collections.abc import Iterable, Iterator
 from dataclasses import replace
 
 import cv2
-import numba as nb
 import numpy as np
 
 from psmscene.config import GridConfig
 from psmscene.frames import Frame
+from psmscene.jit import nb
 
 #: a depth edge: neighbouring readings differ by more than this share of the depth
 EDGE_JUMP = 0.1

@@ -19,10 +19,10 @@ organised-cloud clustering (e.g. PCL's OrganizedConnectedComponentSegmentation) 
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from psmscene.features.unionfind import find_root
+from psmscene.jit import nb
 
 __all__ = ["cluster_grid", "full_resolution_count"]
 

@@ -60,7 +60,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from psmscene.camera import grid_points
@@ -81,6 +80,7 @@ from psmscene.frames import (
     VerticalPlaneFeature,
 )
 from psmscene.geometry import angle_difference, normalize_line
+from psmscene.jit import nb
 
 __all__ = ["LineFitter", "MapSegment", "extract_features", "merge_collinear"]
 

@@ -66,7 +66,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import numba as nb
 import numpy as np
 from numba import types
 from numba.extending import intrinsic
@@ -74,6 +73,7 @@ from numba.extending import intrinsic
 from psmscene.config import FeatureConfig
 from psmscene.features.unionfind import find_root
 from psmscene.geometry import normalize_line
+from psmscene.jit import nb
 
 __all__ = [
     "JLinkageParams",

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from psmscene.config import FeatureConfig
@@ -33,6 +32,7 @@ from psmscene.features.jlinkage import (
     segment_checks,
     split_segments,
 )
+from psmscene.jit import nb
 
 __all__ = ["RansacLineParams", "fit_line_segments_ransac"]
 

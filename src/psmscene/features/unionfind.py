@@ -7,8 +7,9 @@ element that is its own parent.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from psmscene.jit import nb
 
 __all__ = ["find_root"]
 
