@@ -285,3 +285,42 @@ def test_empty_metrics_are_well_defined() -> None:
     assert m.frames_scored == 0
     assert m.to_json()["plane_accuracy"] == 0.0
     assert FrameScore(0, 0, 0).accuracy == 1.0
+
+
+def test_label_images_in_memory_score_as_their_files(tmp_path: Path) -> None:
+    stems = ["a", "b", "c", "d"]
+    gt, out = tmp_path / "gt", tmp_path / "out"
+    write_gt(gt, ["a", "c"])
+    plane, scene = scene_pair()
+    one_wall = plane.copy()
+    one_wall[plane >= 100] = 100
+    write_pred(out, "a", plane, scene)
+    write_pred(out, "c", one_wall, scene)
+    from_files = score_sequence(stems, gt, out, label_every=2)
+    # "c" from memory (its file is gone: not read), "a" still from its file
+    (out / "labels" / "plane" / "c.png").unlink()
+    (out / "labels" / "scene" / "c.png").unlink()
+    in_memory = score_sequence(stems, gt, out, label_every=2, predicted={"c": (one_wall, scene)})
+    assert in_memory.to_json() == from_files.to_json()
+    assert score_sequence(stems, gt, out, label_every=2).frames_missing == 1
+    with pytest.raises(InputError, match=r"plane.c\.png: label image is 20x30"):
+        score_sequence(stems, gt, out, label_every=2, predicted={"c": (plane[:, :20], scene)})
+
+
+def test_a_recorder_keeps_label_images_for_scoring_up_to_its_budget(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from psmscene.config import Config
+    from psmscene.io import recorder
+
+    plane, scene = scene_pair()
+    rec = recorder.Recorder(tmp_path / "out", Config(), keep_labels=True)
+    monkeypatch.setattr(recorder, "KEEP_LABEL_BYTES", 2 * (plane.nbytes + scene.nbytes))
+    for stem in ("a", "b", "c", "a"):
+        rec._keep(stem, plane, scene)
+    assert sorted(rec._kept) == ["a", "b"] and rec._kept_bytes == 2 * (plane.nbytes + scene.nbytes)
+    rec._keep("a", plane.astype(np.int32), scene)  # not as the file holds it: read back
+    assert sorted(rec._kept) == ["b"]
+    kept = rec._kept["b"][0]
+    assert np.array_equal(kept, plane) and kept is not plane
+    assert not recorder.Recorder(tmp_path / "o2", Config())._keep_labels

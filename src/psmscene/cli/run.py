@@ -153,7 +153,10 @@ def run_sequence(
     run by ``psmscene batch`` per pair. ``on_result(frames_done, result)`` is called after
     each frame; ``video`` is the ``--video`` file, ``viz`` the rerun logger."""
     total = len(seq) if total is None else min(len(seq), total)
-    recorder = Recorder(out, cfg, seq.path.name, video, getattr(seq, "rate", None))
+    gt_dir = getattr(seq, "gt_dir", None)
+    recorder = Recorder(
+        out, cfg, seq.path.name, video, getattr(seq, "rate", None), keep_labels=gt_dir is not None
+    )
     start = time.perf_counter()
     lag_changes: list[tuple[int, int]] = []
     interp, results = _results(seq, cfg, total, pipelined, viz, video is not None, lag_changes)
@@ -169,7 +172,6 @@ def run_sequence(
     elapsed = time.perf_counter() - start
     final = interp.finish()
     truth = None
-    gt_dir = getattr(seq, "gt_dir", None)
     if gt_dir is not None:
         truth = Truth([p.stem for p in seq.pairs[:total]], gt_dir, seq.groundtruth)  # type: ignore[attr-defined]
     recording = recorder.close(final, len(skipped), truth)

@@ -14,7 +14,7 @@ scored ``gt/scene`` pixels that are clutter (2).
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -223,7 +223,10 @@ def sequence_stems(seq_dir: str | Path) -> list[str]:
 def _read_pred(path: Path, gt: np.ndarray) -> np.ndarray | None:
     if not path.is_file():
         return None
-    pred = read_label_png(path)
+    return _check_shape(path, read_label_png(path), gt)
+
+
+def _check_shape(path: Path, pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     if pred.shape != gt.shape:
         raise InputError(
             path,
@@ -233,8 +236,14 @@ def _read_pred(path: Path, gt: np.ndarray) -> np.ndarray | None:
     return pred
 
 
-def _score_one(pred_path: Path, gt: np.ndarray) -> tuple[FrameScore, bool]:
-    pred = _read_pred(pred_path, gt)
+def _score_one(
+    pred_path: Path, gt: np.ndarray, in_memory: np.ndarray | None = None
+) -> tuple[FrameScore, bool]:
+    """The score of ``pred_path`` (missing: all wrong), or of ``in_memory``, the image the
+    caller wrote there and still has, instead of reading it back."""
+    pred = (
+        _read_pred(pred_path, gt) if in_memory is None else _check_shape(pred_path, in_memory, gt)
+    )
     if pred is None:
         return frame_accuracy(np.zeros_like(gt), gt), True
     return frame_accuracy(pred, gt), False
@@ -248,13 +257,16 @@ def score_sequence(
     groundtruth: str | Path | None = None,
     name: str | None = None,
     model_walls: Sequence[Wall] | None = None,
+    predicted: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> Metrics:
     """Score ``out_dir`` (CONTRACT.md section 2 layout) against ``gt_dir`` (section 3).
 
     Frames at 0-based positions i with i % label_every == 0 are scored; their ground-truth
     images must exist (InputError otherwise). ATE is computed when ``groundtruth`` is given
     and ``out_dir/trajectory.txt`` exists. ``name`` tags the per-frame records (for
-    :func:`combine`).
+    :func:`combine`). ``predicted`` maps stems to the (plane, scene) label images the
+    caller wrote to ``out_dir/labels`` and still has in memory: they are scored instead of
+    being read back (the same values; ``psmscene run`` scores its own labels so).
     """
     if label_every < 1:
         raise ConfigError(None, f"label_every must be >= 1, got {label_every}")
@@ -274,8 +286,14 @@ def score_sequence(
         if not gt_plane.any() and not gt_scene.any():
             empty.append(stem)  # no pixel to score: not a scored frame
             continue
-        plane, plane_missing = _score_one(out_root / "labels" / "plane" / f"{stem}.png", gt_plane)
-        scene, scene_missing = _score_one(out_root / "labels" / "scene" / f"{stem}.png", gt_scene)
+        mine = predicted.get(stem) if predicted is not None else None
+        plane_mine, scene_mine = (None, None) if mine is None else mine
+        plane, plane_missing = _score_one(
+            out_root / "labels" / "plane" / f"{stem}.png", gt_plane, plane_mine
+        )
+        scene, scene_missing = _score_one(
+            out_root / "labels" / "scene" / f"{stem}.png", gt_scene, scene_mine
+        )
         frames.append(FrameResult(stem, plane, scene, plane_missing, scene_missing, name))
     ate: AteResult | None = None
     estimate_path = out_root / "trajectory.txt"

@@ -56,6 +56,9 @@ OUTPUT_PATTERNS = (
     "overlays/*.png",
     *OCCUPANCY_FILES,
 )
+# With ``keep_labels``, label images kept in memory for scoring, at most this many bytes
+# (about 50 frames of 640x480): scoring the rest reads them back from OUT/labels.
+KEEP_LABEL_BYTES = 64 << 20
 # Folders where a killed run may leave atomic_path's temporaries (".NAME.tmpPID.SUFFIX").
 _TEMP_FOLDERS = (".", "labels/plane", "labels/scene", "clutter", OVERLAYS)
 _TEMP_GLOB = ".*.tmp[0-9]*"
@@ -138,10 +141,13 @@ class Recorder:
         name: str = "",
         video: Path | None = None,
         video_fps: float | None = None,
+        keep_labels: bool = False,
     ) -> None:
         """``config`` is the run's (label_every and use_clutter are recorded); ``name``
         titles map.png (the sequence folder's name); ``video`` is the ``--video`` file,
-        played at ``video_fps`` (the sequence's rate)."""
+        played at ``video_fps`` (the sequence's rate). With ``keep_labels`` (the run will
+        be scored: :meth:`close` with a :class:`Truth`) the label images written are also
+        kept in memory, up to :data:`KEEP_LABEL_BYTES`, so scoring need not read them back."""
         self.out = Path(out_dir)
         self.cfg = config
         self.name = name
@@ -149,6 +155,9 @@ class Recorder:
         (self.out / "interpretation.json").unlink(missing_ok=True)  # present only when complete
         self._track = _Track()
         self._written: set[Path] = set()  # label files of this run, relative to out
+        self._keep_labels = keep_labels
+        self._kept: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # stem -> (plane, scene)
+        self._kept_bytes = 0
         self.pictures = Pictures(self.out, config, video, video_fps)
 
     @property
@@ -173,7 +182,24 @@ class Recorder:
                 rel = Path("labels") / kind / f"{result.stem}.png"
                 write_label_png(self.out / rel, image)
                 self._written.add(rel)
+            self._keep(result.stem, result.plane_labels, result.scene_labels)
         self.pictures.add(result)  # overlays/STEM.png, the --video frame
+
+    def _keep(self, stem: str, plane: np.ndarray, scene: np.ndarray) -> None:
+        """Keep copies of a frame's label images for scoring (``keep_labels``), as the
+        files hold them (uint16; any other type is read back instead)."""
+        old = self._kept.pop(stem, None)  # the file, written again, is what counts
+        if old is not None:
+            self._kept_bytes -= old[0].nbytes + old[1].nbytes
+        size = plane.nbytes + scene.nbytes
+        if (
+            self._keep_labels
+            and plane.dtype == np.uint16
+            and scene.dtype == np.uint16
+            and self._kept_bytes + size <= KEEP_LABEL_BYTES
+        ):
+            self._kept[stem] = (plane.copy(), scene.copy())
+            self._kept_bytes += size
 
     def close(
         self, final: Interpretation, skipped: int = 0, truth: Truth | None = None
@@ -247,6 +273,7 @@ class Recorder:
             self.cfg.output.label_every,
             truth.groundtruth,
             model_walls=final.model.walls,  # interpretation.json is written last
+            predicted=self._kept,
         )
         write_metrics(self.out / "metrics.json", metrics)
         return metrics
