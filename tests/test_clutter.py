@@ -64,3 +64,36 @@ def test_components_join_exactly_the_points_within_the_distance() -> None:
         first = {root: k for k, root in enumerate(dict.fromkeys(roots))}
         want = np.array([first[root] for root in roots])
         assert np.array_equal(_components(pts, r), want)
+
+
+def _voxel_means_by_sorting(chunks: list[np.ndarray], voxel: float) -> np.ndarray:
+    """The voxel averages as ClutterMap computed them before issue 13: np.unique over the
+    packed keys, np.bincount of each coordinate (the reference)."""
+    pts = np.concatenate([np.asarray(c, dtype=np.float64) for c in chunks])
+    idx = np.floor(pts / voxel).astype(np.int64) + (1 << 20)
+    keys = (idx[:, 0] << 42) | (idx[:, 1] << 21) | idx[:, 2]
+    uniq, inv = np.unique(keys, return_inverse=True)
+    sums = np.column_stack(
+        [np.bincount(inv, weights=pts[:, k], minlength=len(uniq)) for k in range(3)]
+    )
+    counts = np.bincount(inv, minlength=len(uniq))
+    return (sums / counts[:, None]).astype(np.float32)
+
+
+def test_voxel_means_are_those_of_sorting_the_keys_bit_for_bit() -> None:
+    rng = np.random.default_rng(7)
+    for voxel, n_chunks in ((0.02, 40), (0.05, 3), (0.3, 25)):
+        chunks = [
+            _blob(rng, rng.uniform(-3, 3, 3), int(rng.integers(1, 4000)), rng.uniform(0.01, 1.0))
+            for _ in range(n_chunks)
+        ]
+        chunks.append(-np.abs(chunks[0][:7]) * 0.0)  # signed zeros
+        chunks.append(chunks[1].astype(np.float32))
+        cm = ClutterMap(voxel)
+        for c in chunks:
+            cm.add(c)
+        want = _voxel_means_by_sorting(chunks, voxel)
+        got = cm.points()
+        assert cm.voxel_count == len(want)
+        assert got.dtype == want.dtype and np.array_equal(got.view(np.uint32), want.view(np.uint32))
+    assert ClutterMap(0.1).points().shape == (0, 3)

@@ -126,16 +126,89 @@ def _components(pts: np.ndarray, r: float) -> np.ndarray:
     return labels
 
 
+@nb.njit(cache=True)
+def _shift(table: np.ndarray) -> np.uint64:
+    """64 - log2 of the table's size: the shift of :func:`_slot`'s multiplicative hash."""
+    bits = 0
+    while (1 << bits) < table.shape[0]:
+        bits += 1
+    return np.uint64(64 - bits)
+
+
+@nb.njit(cache=True)
+def _slot(key: int, table: np.ndarray, shift: np.uint64) -> int:
+    """The slot of ``key`` in the open-addressing ``table`` ((size, 2): key, voxel index or
+    -1 when empty; size a power of 2): where it is, or the empty slot where it goes. The
+    hash is the top bits of the key times 2^64 / golden ratio (every bit of the key counts)."""
+    mask = table.shape[0] - 1
+    h = np.int64((np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)) >> shift)
+    while table[h, 1] >= 0 and table[h, 0] != key:
+        h = (h + 1) & mask
+    return h
+
+
+@nb.njit(cache=True)
+def _accumulate(
+    keys: np.ndarray,
+    pts: np.ndarray,
+    table: np.ndarray,
+    vkeys: np.ndarray,
+    sums: np.ndarray,
+    counts: np.ndarray,
+    m: int,
+) -> int:
+    """Add the points ``pts`` (voxel keys ``keys``) to the first ``m`` voxels (``vkeys``,
+    ``sums``, ``counts``, found through ``table``), new voxels after them, in the order of
+    the points: each voxel's sum is its points' float64 sum in their order, from 0.0.
+    Returns the new number of voxels (the caller leaves room for every point)."""
+    shift = _shift(table)
+    for i in range(keys.size):
+        k = keys[i]
+        h = _slot(k, table, shift)
+        v = table[h, 1]
+        if v < 0:
+            v = m
+            m += 1
+            table[h, 0] = k
+            table[h, 1] = v
+            vkeys[v] = k
+            sums[v, 0] = 0.0
+            sums[v, 1] = 0.0
+            sums[v, 2] = 0.0
+            counts[v] = 0
+        sums[v, 0] += pts[i, 0]
+        sums[v, 1] += pts[i, 1]
+        sums[v, 2] += pts[i, 2]
+        counts[v] += 1
+    return m
+
+
+@nb.njit(cache=True)
+def _rehash(vkeys: np.ndarray, m: int, size: int) -> np.ndarray:
+    """A table of ``size`` slots holding the first ``m`` voxels of ``vkeys``."""
+    table = np.full((size, 2), -1, dtype=np.int64)
+    shift = _shift(table)
+    for v in range(m):
+        h = _slot(vkeys[v], table, shift)
+        table[h, 0] = vkeys[v]
+        table[h, 1] = v
+    return table
+
+
 class ClutterMap:
-    """Voxel-grid accumulator of unexplained world points."""
+    """Voxel-grid accumulator of unexplained world points: per voxel the sum and the number
+    of its points, found by a hash table of the voxel keys as the points come in. The
+    points of a voxel are summed in the order they were added, from 0.0 -- the sums (and
+    so the averaged points) of ``np.unique`` over the keys and ``np.bincount`` of the
+    coordinates, which this replaced (issue 13: that re-sorted every voxel each time)."""
 
     def __init__(self, voxel: float) -> None:
         self.voxel = voxel
+        self._m = 0  # voxels so far: the first _m entries of _keys, _sums, _counts
         self._keys = np.zeros(0, dtype=np.int64)
         self._sums = np.zeros((0, 3), dtype=np.float64)
         self._counts = np.zeros(0, dtype=np.int64)
-        self._pending: list[np.ndarray] = []
-        self._pending_size = 0
+        self._table = np.full((16, 2), -1, dtype=np.int64)
 
     def _pack(self, points: np.ndarray) -> np.ndarray:
         idx = np.floor(points / self.voxel).astype(np.int64) + _OFFSET
@@ -144,40 +217,35 @@ class ClutterMap:
     def add(self, points: np.ndarray, max_points: int = 0) -> None:
         """Add (N, 3) world points; with ``max_points`` an even subsample of at most that many
         (a frame's points are far denser than the voxel grid)."""
-        if len(points):
-            if max_points and len(points) > max_points:
-                points = points[:: -(-len(points) // max_points)]
-            self._pending.append(np.asarray(points, dtype=np.float64))
-            self._pending_size += len(points)
-            if self._pending_size > 200_000:
-                self._consolidate()
-
-    def _consolidate(self) -> None:
-        if not self._pending:
+        if not len(points):
             return
-        pts = np.concatenate(self._pending)
-        self._pending, self._pending_size = [], 0
-        keys = np.concatenate([self._keys, self._pack(pts)])
-        sums = np.concatenate([self._sums, pts])
-        counts = np.concatenate([self._counts, np.ones(len(pts), dtype=np.int64)])
-        uniq, inv = np.unique(keys, return_inverse=True)
-        # per coordinate, the sums in the order of the points (as np.add.at, but faster)
-        new_sums = np.empty((len(uniq), 3))
-        for k in range(3):
-            new_sums[:, k] = np.bincount(inv, weights=sums[:, k], minlength=len(uniq))
-        self._keys = uniq
-        self._sums = new_sums
-        self._counts = np.bincount(inv, weights=counts, minlength=len(uniq)).astype(np.int64)
+        if max_points and len(points) > max_points:
+            points = points[:: -(-len(points) // max_points)]
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        need = self._m + len(pts)  # at most one new voxel per point
+        if need > len(self._keys):
+            cap = max(need, 2 * len(self._keys))
+            self._keys = np.resize(self._keys, cap)
+            self._sums = np.resize(self._sums, (cap, 3))
+            self._counts = np.resize(self._counts, cap)
+        if 2 * need > len(self._table):  # at most half full
+            size = len(self._table)
+            while 2 * need > size:
+                size *= 2
+            self._table = _rehash(self._keys, self._m, size)
+        self._m = _accumulate(
+            self._pack(pts), pts, self._table, self._keys, self._sums, self._counts, self._m
+        )
 
     @property
     def voxel_count(self) -> int:
-        self._consolidate()
-        return int(self._keys.size)
+        return self._m
 
     def points(self) -> np.ndarray:
-        """(M, 3) one averaged point per occupied voxel."""
-        self._consolidate()
-        return (self._sums / self._counts[:, None]).astype(np.float32)
+        """(M, 3) one averaged point per occupied voxel, in the order of the voxel keys."""
+        m = self._m
+        order = np.argsort(self._keys[:m])  # the keys are distinct: any sort gives this order
+        return (self._sums[:m][order] / self._counts[:m][order][:, None]).astype(np.float32)
 
     def regions(
         self,
