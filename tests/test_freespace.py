@@ -58,3 +58,47 @@ def test_box_front_wall_is_violated_above_the_box() -> None:
     prof = build_profile(np.vstack([pts, above]), cam, math.pi / 2, FOV, CFG)
     rays = rays_through_segment(prof, math.pi / 2, 1.2, -0.4, 0.4, CFG)
     assert rays.violated.mean() > 0.8
+
+
+def _beyond_by_arrays(points, origin, heading, fov, cfg):
+    """The profile's counts as build_profile computed them before issue 13 (the reference)."""
+    half = fov / 2.0 + cfg.fov_margin
+    n_bins = max(1, math.ceil(2.0 * half / cfg.azimuth_step))
+    az_step = 2.0 * half / n_bins
+    n_range = math.ceil(cfg.max_range / cfg.range_step) + 1
+    dx = points[:, 0].astype(np.float64) - origin[0]
+    dy = points[:, 1].astype(np.float64) - origin[1]
+    rng = np.hypot(dx, dy)
+    rel = np.remainder(np.arctan2(dy, dx) - (heading - half), 2.0 * math.pi)
+    with np.errstate(invalid="ignore"):  # NaN points: dropped, whatever their cast
+        a_idx = np.floor(rel / az_step).astype(np.int64)
+    keep = (a_idx >= 0) & (a_idx < n_bins) & (rng > cfg.min_range)
+    r_idx = np.minimum((rng[keep] / cfg.range_step).astype(np.int64), n_range - 1)
+    flat = a_idx[keep] * n_range + r_idx
+    hist = np.bincount(flat, minlength=n_bins * n_range).reshape(n_bins, n_range)
+    beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
+    beyond[:, :n_range] = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1]
+    return beyond
+
+
+def test_profile_counts_are_those_of_the_array_formulation() -> None:
+    rng = np.random.default_rng(3)
+    origin = np.array([0.3, -0.2])
+    for heading in (0.0, math.pi / 2, -3.0, math.pi, 2.0 * math.pi, 7.5):
+        pts = np.concatenate(
+            [
+                rng.uniform(-12.0, 12.0, (5000, 3)),  # all round, beyond max_range too
+                rng.normal(0.0, 0.05, (500, 3)) + np.array([*origin, 0.0]),  # near the camera
+                np.array([[origin[0] + CFG.min_range, origin[1], 0.0], [*origin, 1.0]]),
+                np.array([[np.nan, 1.0, 0.0], [1.0, np.nan, 0.0]]),
+            ]
+        ).astype(np.float32)
+        # points on bin edges and on the wrap-around of the azimuth
+        az = heading + np.linspace(-math.pi, math.pi, 721)
+        ring = np.column_stack([origin[0] + 2 * np.cos(az), origin[1] + 2 * np.sin(az), az * 0])
+        pts = np.concatenate([pts, ring.astype(np.float32)])
+        fov = math.radians(58.0)
+        want = _beyond_by_arrays(pts, origin, heading, fov, CFG)
+        got = build_profile(pts, origin, heading, fov, CFG)
+        assert got.beyond.dtype == want.dtype and np.array_equal(got.beyond, want)
+        assert np.array_equal(got.total, want[:, 0])

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from psmscene.config import FreeSpaceConfig
+from psmscene.jit import nb
 
 
 @dataclass(slots=True)
@@ -84,17 +85,61 @@ def build_profile(
     dx = pts[:, 0].astype(np.float64) - origin[0]
     dy = pts[:, 1].astype(np.float64) - origin[1]
     rng = np.hypot(dx, dy)
-    rel = np.remainder(np.arctan2(dy, dx) - az_start, 2.0 * math.pi)
-    a_idx = np.floor(rel / az_step).astype(np.int64)
-    keep = (a_idx >= 0) & (a_idx < n_bins) & (rng > cfg.min_range)
-    a_idx = a_idx[keep]
-    rng = rng[keep]
-    r_idx = np.minimum((rng / cfg.range_step).astype(np.int64), n_range - 1)
-    hist = np.bincount(a_idx * n_range + r_idx, minlength=n_bins * n_range).reshape(n_bins, n_range)
-    beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
-    beyond[:, :n_range] = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1]
+    beyond = _beyond(
+        np.arctan2(dy, dx),
+        rng,
+        float(az_start),
+        float(az_step),
+        n_bins,
+        float(cfg.min_range),
+        float(cfg.range_step),
+        n_range,
+    )
     total = beyond[:, 0].copy()
     return FreeSpaceProfile(origin, az_start, az_step, cfg.range_step, beyond, total)
+
+
+@nb.njit(cache=True)
+def _beyond(
+    azimuth: np.ndarray,
+    rng: np.ndarray,
+    az_start: float,
+    az_step: float,
+    n_bins: int,
+    min_range: float,
+    range_step: float,
+    n_range: int,
+) -> np.ndarray:
+    """(n_bins, n_range + 1) int32: per azimuth bin, the points at range >= k * range_step
+    (points nearer than ``min_range`` or outside the bins left out). One pass, with the
+    arithmetic of ``np.remainder(azimuth - az_start, 2 pi)`` (fmod, then Python's sign
+    rule), ``np.floor(rel / az_step)`` and ``rng / range_step`` truncated, so the bins are
+    those of the array code this replaced (issue 13), bit for bit."""
+    two_pi = 2.0 * math.pi
+    hist = np.zeros((n_bins, n_range), dtype=np.int64)
+    for i in range(azimuth.size):
+        r = rng[i]
+        if not r > min_range:
+            continue
+        rel = np.fmod(azimuth[i] - az_start, two_pi)
+        if rel != 0.0:
+            if (two_pi < 0.0) != (rel < 0.0):
+                rel += two_pi
+        else:
+            rel = math.copysign(0.0, two_pi)
+        a = np.floor(rel / az_step)
+        if not (a >= 0.0 and a < n_bins):
+            continue
+        q = r / range_step
+        k = n_range - 1 if q >= n_range - 1 else np.int64(q)
+        hist[np.int64(a), k] += 1
+    beyond = np.zeros((n_bins, n_range + 1), dtype=np.int32)
+    for a in range(n_bins):
+        run = 0
+        for k in range(n_range - 1, -1, -1):
+            run += hist[a, k]
+            beyond[a, k] = run
+    return beyond
 
 
 @dataclass(slots=True)
