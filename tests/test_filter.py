@@ -143,3 +143,38 @@ def test_the_first_frame_models_every_wall_it_sees() -> None:
     paper = replace(cfg, hypotheses=replace(cfg.hypotheses, first_children=False))
     step = HypothesisFilter.from_config(paper).step(0, feats, [], prof, None, 0.0, FOV)
     assert len(step.map_hypothesis.walls) < 3  # simple hypotheses alone: a wall is missing
+
+
+def _room_corner() -> list[Surface]:
+    """A wall 3 m ahead (x = 3) and one 2.5 m to the left (y = 2.5) meeting at a corner."""
+    return [
+        Surface(np.array([3.0, -3.0]), np.array([3.0, 3.0]), 2.5),
+        Surface(np.array([3.0, 2.5]), np.array([-3.0, 2.5]), 2.5),
+    ]
+
+
+def _first_frame_with_the_left_wall(keep: int, with_periods: bool) -> int | None:
+    """Turn in place towards the left wall, 2.5 degrees a frame of the stream, the filter
+    given every ``keep``-th frame; the first stream frame whose MAP has the left wall."""
+    cfg = Config()
+    f = HypothesisFilter.from_config(cfg)
+    for i in range(0, 40, keep):
+        periods = keep if with_periods and i else 1
+        step = f.step(i, *_frame(cfg, _room_corner(), (0.0, 0.0, math.radians(2.5 * i))), periods)
+        if _wall(step.map_hypothesis, math.pi / 2, 2.5) is not None:
+            return i
+    return None
+
+
+def test_a_wall_coming_into_view_is_modelled_as_soon_when_frames_are_lost() -> None:
+    """Lost frames count towards ``children_every`` (FrameClock periods): with every second
+    or third frame of the stream lost, the wall that comes into view is in the MAP as soon
+    (in stream frames, so in time) as with every frame; counting only the frames that arrive
+    delays it."""
+    clean = _first_frame_with_the_left_wall(1, True)
+    assert clean is not None
+    for keep in (2, 3):
+        lossy = _first_frame_with_the_left_wall(keep, True)
+        assert lossy is not None and lossy <= clean + keep - 1, (keep, lossy, clean)
+        counted = _first_frame_with_the_left_wall(keep, False)
+        assert counted is None or counted > lossy

@@ -356,3 +356,17 @@ def test_coverage_weighted_by_length_prefers_the_long_face() -> None:
     assert likelihood(h, prepare_features(feats, [], by_count), 1, by_count).coverage == (
         pytest.approx(0.5)
     )
+
+
+def test_a_weighted_update_is_the_same_observation_made_that_many_times() -> None:
+    """A frame after lost ones weighs as the frames it stands for (gap_weight_max): the
+    update with weight k is k updates with the same likelihoods."""
+    prior = np.log(np.array([0.5, 0.3, 0.2]))
+    lik = np.array([0.2, 0.6, 0.3])
+    once = bayes_update(prior, lik, 3.0).log_posterior
+    thrice = prior
+    for _ in range(3):
+        thrice = bayes_update(thrice, lik).log_posterior
+    np.testing.assert_allclose(once, thrice, atol=1e-12)
+    np.testing.assert_array_equal(bayes_update(prior, lik, 1.0).log_posterior,
+                                  bayes_update(prior, lik).log_posterior)  # fmt: skip

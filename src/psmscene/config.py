@@ -513,6 +513,22 @@ class HypothesisConfig:
         1.0, "m", "an unexplained feature this long triggers generation at once"
     )
     need_cooldown: int = param(3, "frames", "generation triggered so is at most every N frames")
+    rate_window: int = param(
+        30,
+        "frames",
+        "the stream's frame interval is estimated over the last this many frame intervals; the"
+        " filter counts the frames lost or skipped before a frame towards children_every and"
+        " need_cooldown (psmscene.frameclock)",
+    )
+    gap_weight_max: int = param(
+        3,
+        "frames",
+        "a frame after lost or skipped ones weighs in the Bayesian update as the frame periods"
+        " it stands for, up to this many (1: every frame weighs one, the paper's update)",
+    )
+    rate_quantile: float = param(
+        0.25, "", "the frame interval is this quantile of those intervals (low: drops do not count)"
+    )
 
 
 @dataclass

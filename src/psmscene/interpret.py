@@ -19,6 +19,7 @@ import numpy as np
 
 from psmscene.clutter import ClutterMap
 from psmscene.config import Config
+from psmscene.frameclock import FrameClock
 from psmscene.frames import (
     ClutterRegion,
     Frame,
@@ -107,6 +108,9 @@ class Interpreter:
         self.wall_ids = WallLabelIds()
         self.passage_ids = PassageIds(self.filter.ids)
         self.ceiling = CeilingEstimate(self.cfg.output.ceiling_detections)
+        g = self.cfg.hypotheses
+        self.frame_clock = FrameClock(g.rate_window, g.rate_quantile)
+        self._filtered_at: float | None = None  # timestamp of the last frame the filter took
 
     def perceive(self, frame: Frame) -> Percept:
         """Stage 1 of a frame (:meth:`psmscene.perceive.Perception.perceive`: ground, pose,
@@ -118,6 +122,7 @@ class Interpreter:
     def interpret(self, p: Percept, labels: bool = False) -> FrameResult:
         """Stage 2 of a frame: refine, generate and test the hypotheses (paper II-E-G), the
         clutter, and with ``labels`` the label images of the MAP hypothesis (paper III)."""
+        self.frame_clock.add(p.frame.timestamp)
         if p.repeated and self.last is not None:
             return self._repeat(p, labels)
         if p.noisy and self.last is not None:
@@ -127,6 +132,8 @@ class Interpreter:
         self.floor.add(p.floor_xy)
         self.ceiling.add(p.features.ceiling_height)
         fov = p.frame.camera.horizontal_fov
+        periods = self.frame_clock.periods(p.frame.timestamp, self._filtered_at)
+        self._filtered_at = float(p.frame.timestamp)
         step = self.filter.step(
             p.frame.index,
             p.features.vertical,
@@ -135,6 +142,7 @@ class Interpreter:
             self.floor,
             p.pose.pose.theta,
             fov,
+            periods,
         )
         self._accumulate_clutter(p.features, step)
         t5 = self.clock()

@@ -101,7 +101,9 @@ class HypothesisFilter:
         self.params = params
         self.ids = IdSource()
         self.hypotheses: list[PSMHypothesis] = []
-        self.last_generation = -(10**9)
+        self.clock = 0  # frame periods of the stream so far (FrameClock: lost frames count)
+        self.last_generation = -(10**9)  # the clock at the last generation
+        self._weight = 1.0  # this frame's weight in the Bayesian update (step)
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
         self._wanted = False  # the last frame asked for generation (a long feature unexplained)
 
@@ -198,8 +200,9 @@ class HypothesisFilter:
         g = p.hypotheses
         candidates = wall_candidates(vertical, g, p.max_height)
         need = not self.hypotheses or all(not h.walls for h in self.hypotheses)
-        due = frame_index - self.last_generation >= g.children_every
-        wanted = self._wanted and frame_index - self.last_generation >= g.need_cooldown
+        since = self.clock - self.last_generation  # frame periods, lost frames included
+        due = since >= g.children_every
+        wanted = self._wanted and since >= g.need_cooldown
         if not (candidates and (need or due or wanted)):
             return 0, []
         simple = simple_hypotheses(
@@ -210,7 +213,7 @@ class HypothesisFilter:
             generated = len(simple)
         else:
             generated = self._add_children(simple, frame_index, profile, floor)
-        self.last_generation = frame_index
+        self.last_generation = self.clock
         self._dedupe()
         self._normalise()
         return generated, simple if need else []
@@ -264,7 +267,7 @@ class HypothesisFilter:
                 terms.append(likelihood(h, prepared, vis.count, p.likelihood))
                 by_id[h.id] = (terms[-1], vis.wall_ids)
             prior = np.array([h.log_posterior for h in self.hypotheses])
-            update = bayes_update(prior, np.array([t.value for t in terms]))
+            update = bayes_update(prior, np.array([t.value for t in terms]), self._weight)
             for h, lp in zip(self.hypotheses, update.log_posterior, strict=True):
                 h.log_posterior = float(lp)
         return _Scores(prepared, capped, has_evidence, by_id)
@@ -328,10 +331,18 @@ class HypothesisFilter:
         floor: FloorMap | None,
         heading: float,
         fov: float,
+        periods: int = 1,
     ) -> FilterStep:
         """Refine, repair, generate, test, prune and select with one frame's features (II-E-G).
-        ``floor`` is the floor seen so far (all frames), None to not use it."""
+        ``floor`` is the floor seen so far (all frames), None to not use it. ``periods`` is
+        the number of frame periods of the stream since the last step
+        (:class:`psmscene.frameclock.FrameClock`): frames lost or skipped before this one
+        count towards ``children_every`` and ``need_cooldown``."""
         cam = profile.origin
+        periods = max(int(periods), 1)
+        self.clock += periods
+        # the frame's evidence stands for the frames lost before it, up to gap_weight_max
+        self._weight = float(min(periods, max(self.params.hypotheses.gap_weight_max, 1)))
         self._refine(vertical, profile)
         repaired = self._repair(profile, floor, frame_index)
         generated, simple = self._generate(frame_index, vertical, profile, floor)

@@ -159,9 +159,13 @@ def normalise(log_post: np.ndarray) -> np.ndarray:
     return lp - (m + math.log(float(np.exp(lp[finite] - m).sum())))
 
 
-def bayes_update(log_posteriors: np.ndarray, likelihoods: np.ndarray) -> BayesResult:
+def bayes_update(
+    log_posteriors: np.ndarray, likelihoods: np.ndarray, weight: float = 1.0
+) -> BayesResult:
     """Recursive Bayesian update in log space (II-G): log p(M_i | F_1:t) =
-    log p(M_i | F_1:t-1) + log p(F_t | M_i), normalised. A likelihood of 0 gives -inf (the
+    log p(M_i | F_1:t-1) + weight * log p(F_t | M_i), normalised. ``weight`` is the number
+    of frames the observation stands for (1: the paper's update; more for a frame after lost
+    ones, :class:`psmscene.frameclock.FrameClock`). A likelihood of 0 gives -inf (the
     hypothesis is dead). If the update would kill every hypothesis, the normalised prior is
     returned with ``all_zero`` True."""
     prior = np.asarray(log_posteriors, dtype=np.float64)
@@ -171,7 +175,7 @@ def bayes_update(log_posteriors: np.ndarray, likelihoods: np.ndarray) -> BayesRe
     if np.any(lik < 0.0) or np.any(np.isnan(lik)):
         raise ValueError("likelihoods must be >= 0 and not nan")
     with np.errstate(divide="ignore"):
-        post = prior + np.log(lik)
+        post = prior + weight * np.log(lik)
     if not np.isfinite(post).any():
         return BayesResult(normalise(prior.copy()), True)
     return BayesResult(normalise(post), False)
