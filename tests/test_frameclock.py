@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import numpy as np
@@ -32,7 +33,7 @@ def test_lost_frames_count_as_the_periods_they_leave_out() -> None:
     kept = sorted(rng.choice(np.arange(1, 200), size=100, replace=False).tolist())
     kept = [0, *kept]
     periods = _periods([i / RATE for i in kept])
-    gaps = [1] + [b - a for a, b in zip(kept, kept[1:], strict=False)]
+    gaps = [1] + [b - a for a, b in itertools.pairwise(kept)]
     assert periods[30:] == gaps[30:]  # once the interval is known, exactly the gaps
     assert sum(periods[30:]) == kept[-1] - kept[29]
 
