@@ -8,7 +8,7 @@ import numpy as np
 
 from psmscene.camera import backproject
 from psmscene.frames import CameraIntrinsics
-from psmscene.noise import DepthNoise, NoiseMonitor, depth_noise
+from psmscene.noise import DepthNoise, NoiseMonitor, depth_noise, smoothed_depth
 
 CAM = CameraIntrinsics(160, 120, 130.0, 130.0, 79.5, 59.5)
 S0, S2 = 0.0012, 0.0019  # the pose section's sensor model
@@ -86,3 +86,28 @@ def test_the_compiled_noise_is_the_array_formula_to_the_bit() -> None:
         )
         got = depth_noise(z, S0, S2)
         assert (got.metres, got.relative) == want
+
+
+def test_smoothing_a_noisy_frame_leaves_little_of_uncorrelated_noise() -> None:
+    """The noisy frame's labels are made from the 5 x 5 median of its depth: uncorrelated
+    noise shrinks to well under half and the clutter margins follow; noise that is the same
+    over blocks larger than the kernel hardly shrinks, so neither do the margins; pixels
+    without a reading stay without."""
+    rng = np.random.default_rng(3)
+    z = _wall_depth(2.0)
+    iid = (z + rng.normal(0.0, 0.05, z.shape)).astype(np.float32)
+    iid[50:60, 40:100] = 0.0
+    smooth, left = smoothed_depth(iid, 0.05, 5)
+    assert left < 0.4 * 0.05
+    assert np.all(smooth[50:60, 40:100] == 0) and np.all(smooth[iid > 0] > 0)
+    inner = (slice(70, 110), slice(10, -10))  # away from the hole and the image border
+    assert np.std(smooth[inner] - z[inner]) < 0.4 * np.std(iid[inner] - z[inner])
+    blocks = rng.normal(0.0, 0.05, (z.shape[0] // 16 + 1, z.shape[1] // 16 + 1))
+    correlated = (z + np.kron(blocks, np.ones((16, 16)))[: z.shape[0], : z.shape[1]]).astype(
+        np.float32
+    )
+    _, left_c = smoothed_depth(correlated, 0.05, 5)
+    assert left_c > 0.6 * 0.05
+    same, kept = smoothed_depth(iid, 0.05, 1)  # off
+    assert same is iid or np.array_equal(same, iid)
+    assert kept == 0.05

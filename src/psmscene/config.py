@@ -47,6 +47,13 @@ class GridConfig:
     noise_sigmas: float = param(
         3.0, "", "in a noisy frame the clutter margins grow by this many times the extra noise"
     )
+    noise_smoothing: int = param(
+        5,
+        "pixels",
+        "a noisy frame is labelled from the median of its depth over this many pixels square (3"
+        " or 5), its clutter margins grown by the noise left (psmscene.noise.smoothed_depth;"
+        " 1: off)",
+    )
     sync_window: int = param(
         30,
         "frames",

@@ -27,6 +27,7 @@ from psmscene.frames import (
     GroundPlane,
     PoseEstimate,
 )
+from psmscene.noise import smoothed_depth
 from psmscene.perceive import Percept, Perception
 from psmscene.psm.ceiling import CeilingEstimate
 from psmscene.psm.filter import FilterStep, HypothesisFilter
@@ -231,24 +232,27 @@ class Interpreter:
         """labels/plane and labels/scene of the MAP hypothesis for this frame (sets
         ``result.wall_ids``, the output ids of its walls)."""
         result.wall_ids = self.wall_ids.of_model(result.model, self._live_wall_ids())
+        depth, extra = frame.depth, result.extra_noise
+        if result.noisy and self.cfg.grid.noise_smoothing > 1:
+            depth, extra = smoothed_depth(depth, extra, self.cfg.grid.noise_smoothing)
         projection = project_model(
             result.model,
             result.world_from_camera,
             frame.camera,
-            observed_depth=frame.depth,
+            observed_depth=depth,
             margin=self.cfg.output.clutter_margin,
             wall_ids=result.wall_ids,
         )
         v_ok, c_ok = self._explained(result)
         return label_images(
             projection,
-            frame.depth,
+            depth,
             result.features,
             v_ok,
             c_ok,
             self.cfg.output,
             self.ceiling.height,
-            self.cfg.grid.noise_sigmas * result.extra_noise,
+            self.cfg.grid.noise_sigmas * extra,
         )
 
     @staticmethod

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numba as nb
 import numpy as np
 
@@ -116,3 +117,25 @@ class NoiseMonitor:
         self._noisy_run = []
         self._recent = [*self._recent, rel][-self.window :]
         return False, 0.0
+
+
+def smoothed_depth(depth: np.ndarray, extra: float, size: int) -> tuple[np.ndarray, float]:
+    """A noisy frame's depth for its labels: the ``size`` x ``size`` (3 or 5) median of the readings
+    (pixels without one stay without), and what is left of its ``extra`` noise (metres).
+
+    The noise left is ``extra`` scaled by how much the median lowered the noise measured on
+    the pixels ``size`` apart (where the smoothed readings share no input, so the second
+    difference of :func:`depth_noise` still sees independent readings): uncorrelated noise
+    shrinks by about the kernel's width, noise correlated over the kernel hardly, and the
+    clutter margins of the labels (``grid.noise_sigmas`` times the noise left) follow it."""
+    z = np.asarray(depth, dtype=np.float32)
+    k = 5 if size >= 5 else 3  # OpenCV's float median takes 3 and 5
+    if size < 3 or not math.isfinite(extra) or extra <= 0 or min(z.shape) < 2 * k:
+        return z, extra
+    smooth = cv2.medianBlur(z, k)
+    smooth = np.where(z > 0, smooth, np.float32(0))
+    before = depth_noise(z[::k, ::k], 1.0, 0.0).metres
+    after = depth_noise(smooth[::k, ::k], 1.0, 0.0).metres
+    if not (math.isfinite(before) and math.isfinite(after)) or before <= 0:
+        return z, extra
+    return smooth, extra * min(after / before, 1.0)
