@@ -178,3 +178,19 @@ def test_a_wall_coming_into_view_is_modelled_as_soon_when_frames_are_lost() -> N
         assert lossy is not None and lossy <= clean + keep - 1, (keep, lossy, clean)
         counted = _first_frame_with_the_left_wall(keep, False)
         assert counted is None or counted > lossy
+
+
+def test_a_frame_without_depth_does_not_cancel_a_wanted_generation() -> None:
+    """A long feature the MAP leaves unexplained asks for generation at once; a frame with
+    no depth at all (a blackout) in between carries no evidence and does not cancel it."""
+    cfg = Config()
+    f = HypothesisFilter.from_config(cfg)
+    f.step(0, *_frame(cfg, _room_corner(), (0.0, 0.0, 0.0)))
+    f._wanted = True  # as after a frame whose MAP left a long feature unexplained
+    pose = (0.0, 0.0, 0.0)
+    *_, floor, th, fov = _frame(cfg, _room_corner(), pose)
+    dark = build_profile(np.empty((0, 3)), np.zeros(2), th, fov, cfg.freespace)
+    step = f.step(1, [], [], dark, floor, th, fov)
+    assert step.map_terms is None and f._wanted
+    f.step(2, *_frame(cfg, _room_corner(), pose))
+    assert not f._wanted  # a frame that sees the walls decides again

@@ -310,9 +310,12 @@ class HypothesisFilter:
                 if scores.has_evidence
                 else None
             )
+        if map_terms is None:
+            # a frame without features (no depth at all) says nothing about what the MAP
+            # leaves unexplained: a generation the last frame asked for stays wanted
+            return map_terms, visible_ids
         self._wanted = bool(
-            map_terms is not None
-            and any(
+            any(
                 f.length >= g.need_feature_length and not cap and not ok
                 for f, cap, ok in zip(
                     vertical, scores.capped, map_terms.explanation.v_explained, strict=True
