@@ -47,6 +47,13 @@ class GridConfig:
     noise_sigmas: float = param(
         3.0, "", "in a noisy frame the clutter margins grow by this many times the extra noise"
     )
+    noise_smoothing: int = param(
+        5,
+        "pixels",
+        "a noisy frame is labelled from the median of its depth over this many pixels square (3"
+        " or 5), its clutter margins grown by the noise left (psmscene.noise.smoothed_depth;"
+        " 1: off)",
+    )
     sync_window: int = param(
         30,
         "frames",
@@ -513,6 +520,22 @@ class HypothesisConfig:
         1.0, "m", "an unexplained feature this long triggers generation at once"
     )
     need_cooldown: int = param(3, "frames", "generation triggered so is at most every N frames")
+    rate_window: int = param(
+        30,
+        "frames",
+        "the stream's frame interval is estimated over the last this many frame intervals; the"
+        " filter counts the frames lost or skipped before a frame towards children_every and"
+        " need_cooldown (psmscene.frameclock)",
+    )
+    gap_weight_max: int = param(
+        3,
+        "frames",
+        "a frame after lost or skipped ones weighs in the Bayesian update as the frame periods"
+        " it stands for, up to this many (1: every frame weighs one, the paper's update)",
+    )
+    rate_quantile: float = param(
+        0.25, "", "the frame interval is this quantile of those intervals (low: drops do not count)"
+    )
 
 
 @dataclass
