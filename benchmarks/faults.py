@@ -24,6 +24,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import sys
 import traceback
 from collections.abc import Callable
@@ -437,6 +438,56 @@ def per_scene_table(rows: list[dict[str, Any]], faults: list[str], scenes: list[
     return "\n".join(lines)
 
 
+def _clean_every_frame(spec: str, frames: int, root: Path) -> dict[int, tuple[float, float]]:
+    """The clean copy of ``spec`` run with labels on every frame: source frame -> (Plane,
+    Scene) of that frame (the reference of :func:`same_frames`)."""
+    seq = root / "seq" / spec.replace(":", "-") / "clean"
+    out = root / "out" / spec.replace(":", "-") / "clean_every_frame"
+    cmd = [sys.executable, "-m", "psmscene", "run", str(seq), "--out", str(out),
+           "--label-every", "1", "--no-overlays", "--quiet"]  # fmt: skip
+    subprocess.run(cmd, check=True)
+    stamps = read_source(scene_path(spec, frames)).stamps
+    index = {f"{t:.6f}": i for i, t in enumerate(stamps)}
+    metrics = json.loads((out / "metrics.json").read_text())
+    return {
+        index[f["stem"]]: (f["plane_accuracy"], f["scene_accuracy"]) for f in metrics["per_frame"]
+    }
+
+
+def same_frames(
+    rows: list[dict[str, Any]], frames: int, clean: dict[str, dict[int, tuple[float, float]]]
+) -> None:
+    """Add to each row ``ref_plane`` / ``ref_scene``: the clean run's accuracy on the same
+    source frames as the row's scored frames (a fault that drops frames scores other frames
+    than the clean run's i % 10 == 0; this separates what the fault did from which frames
+    were scored)."""
+    for r in rows:
+        if r["crashed"] or r["scene"] not in clean:
+            continue
+        src = read_source(scene_path(r["scene"], frames))
+        seed = sum(map(ord, f"{r['scene']}/{r['fault']}"))
+        plan = fault_plan(r["fault"], len(src.stamps), src.stamps, np.random.default_rng(seed))
+        gt_of = {o.stem: o.gt for o in plan}
+        ref = [clean[r["scene"]][gt_of[f["stem"]]] for f in r["per_frame"]]
+        r["ref_plane"] = float(np.mean([p for p, _ in ref]))
+        r["ref_scene"] = float(np.mean([s for _, s in ref]))
+
+
+def same_frames_table(rows: list[dict[str, Any]], faults: list[str]) -> str:
+    """Per fault: the change against the clean run on the same source frames (pooled over
+    the scored frames of all scenes, each frame weighed alike)."""
+    lines = [f"{'fault':<12} {'dPlane':>7} {'dScene':>7}   (vs the clean run on the same frames)"]
+    for f in faults:
+        rs = [r for r in rows if r["fault"] == f and "ref_plane" in r]
+        n = sum(len(r["per_frame"]) for r in rs)
+        if not n:
+            continue
+        dp = sum((r["plane"] - r["ref_plane"]) * len(r["per_frame"]) for r in rs) / n
+        ds = sum((r["scene_acc"] - r["ref_scene"]) * len(r["per_frame"]) for r in rs) / n
+        lines.append(f"{f:<12} {100 * dp:+7.2f} {100 * ds:+7.2f}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", default="corner,corridor,room:0,corridor:1")
@@ -447,6 +498,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="batch engine (psmscene batch) of the runs")  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--per-scene", action="store_true", help="also print a per-scene table")
+    ap.add_argument("--same-frames", action="store_true",
+                    help="also run each clean scene with labels on every frame and compare each "
+                    "fault with it on the same source frames")  # fmt: skip
     args = ap.parse_args(argv)
     scenes = args.scenes.split(",")
     faults = args.faults.split(",")
@@ -459,12 +513,17 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = [(s, f, args.frames, args.out) for s in scenes for f in faults]
     rows = _rows(jobs, args.engine, args.jobs)
+    if args.same_frames:
+        clean = {s: _clean_every_frame(s, args.frames, args.out) for s in scenes}
+        same_frames(rows, args.frames, clean)
     (args.out / "faults.json").write_text(json.dumps(rows, indent=1) + "\n")
     text = table(rows, faults, scenes)
     if args.per_scene:
         text += "\n\nper scene: Plane/Scene % (dScene vs clean)\n" + per_scene_table(
             rows, faults, scenes
         )
+    if args.same_frames:
+        text += "\n\n" + same_frames_table(rows, faults)
     (args.out / "faults.txt").write_text(text + "\n")
     print(text)
     for r in rows:
