@@ -77,9 +77,15 @@ WORLD_FROM_CAMERA = np.array(
 )
 
 
-def _gap_frame(gap: tuple[float, float] | None, wall_x: float = 3.0, reach: float = 4.2):
+def _gap_frame(
+    gap: tuple[float, float] | None,
+    wall_x: float = 3.0,
+    reach: float = 4.2,
+    border: tuple[int, int] = (0, 0),
+):
     """A wall across the view at x = wall_x with an opening at y in ``gap`` and nothing
     within range behind it: rays through the opening above the horizon come back empty.
+    ``border`` (rows, columns) of the grid at the top and at both sides have no readings.
     Returns the profile with its empty rays (the frame's farthest points at ``reach``)."""
     rx, ry = cached_pixel_rays(CAMERA, 2)
     d = np.stack([rx, ry, np.ones_like(rx)], axis=-1) @ WORLD_FROM_CAMERA[:3, :3].T
@@ -88,6 +94,11 @@ def _gap_frame(gap: tuple[float, float] | None, wall_x: float = 3.0, reach: floa
     if gap is not None:
         through = (y_at_wall > gap[0]) & (y_at_wall < gap[1]) & (d[..., 2] >= 0.0)
     valid = ~through
+    rows, cols = border
+    valid[:rows] = False
+    if cols:
+        valid[:, :cols] = False
+        valid[:, -cols:] = False
     ys = np.linspace(-1.5, 1.5, 300)
     wall = np.array([[wall_x, y, z] for y in ys for z in (0.3, 1.0, 1.6)])
     far = np.array([[math.sqrt(reach**2 - 4.0), 2.0, EYE]])  # the farthest point seen, aside
@@ -143,6 +154,18 @@ def test_a_shadow_beside_a_near_object_is_not_an_opening() -> None:
     assert violated_intervals(rays, CFG) == []
     wide = _gap_frame((-0.3, 0.3))  # 0.2 rad: an opening
     assert len(violated_intervals(rays_through_segment(wide, 0.0, 3.0, -1.5, 1.5, CFG), CFG)) == 1
+
+
+def test_the_sensors_border_is_not_an_opening() -> None:
+    # a registered Kinect depth image has no readings in its top 30-50 rows and in 40-70
+    # columns at its sides: those rays never had a chance to return (the wall tested runs
+    # past the border on the right, y < -1.5 m; the farthest point seen is on the left)
+    prof = _gap_frame(None, border=(20, 25))
+    rays = rays_through_segment(prof, 0.0, 3.0, -2.5, 1.5, CFG)
+    assert rays.bins.size > 20 and not rays.violated.any()
+    # an opening inside the border is still seen through
+    prof = _gap_frame((-0.6, 0.6), border=(20, 25))
+    assert len(violated_intervals(rays_through_segment(prof, 0.0, 3.0, -2.5, 1.5, CFG), CFG)) == 1
 
 
 def _beyond_by_arrays(points, origin, heading, fov, cfg):

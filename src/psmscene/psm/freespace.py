@@ -140,15 +140,24 @@ def empty_rays(
     its pixels with a reading, ``fx`` the focal length (px) and ``stride`` the grid's. Only a
     run of empty pixels along a row at least ``empty_min_run`` wide counts (a speckle hole or
     the projector's shadow beside a near object is narrower). The reach is the
-    ``empty_reach_quantile`` of the profile's horizontal ranges of observed points."""
+    ``empty_reach_quantile`` of the profile's horizontal ranges of observed points.
+
+    Rows and columns of the grid without a single reading are the sensor's border (a
+    registered Kinect depth image has 30-50 such rows at the top and 40-70 columns at the
+    sides), not rays into free space: they count as neither, and a run of empty pixels
+    reaching such a column counts as reaching the image's side."""
     k = cfg.empty_row_stride
+    valid = np.asarray(valid, dtype=np.bool_)
+    seen_cols = np.ascontiguousarray(valid.any(axis=0))
+    seen_rows = valid.any(axis=1)[::k]
     n_tan = max(1, math.ceil(cfg.empty_max_tan / cfg.empty_tan_step))
     hist_all = np.zeros((profile.n_bins, n_tan), dtype=np.int32)
     hist_empty = np.zeros((profile.n_bins, n_tan), dtype=np.int32)
     _bin_rays(
         np.ascontiguousarray(rays_camera[0][0], dtype=np.float64),
-        np.ascontiguousarray(rays_camera[1][::k, 0], dtype=np.float64),
-        np.ascontiguousarray(valid[::k]),
+        np.ascontiguousarray(rays_camera[1][::k, 0][seen_rows], dtype=np.float64),
+        np.ascontiguousarray(valid[::k][seen_rows]),
+        seen_cols,
         np.ascontiguousarray(np.asarray(world_from_camera, dtype=np.float64)[:3, :3]),
         profile.az_start,
         profile.az_step,
@@ -181,6 +190,7 @@ def _bin_rays(
     rx: np.ndarray,
     ry: np.ndarray,
     valid: np.ndarray,
+    seen_cols: np.ndarray,
     rot: np.ndarray,
     az_start: float,
     az_step: float,
@@ -191,29 +201,38 @@ def _bin_rays(
 ) -> None:
     """Count the grid's rays above the horizon per (azimuth bin, tan(elevation) bin), all and
     those without a reading in a long run (:func:`empty_rays`; a pixel without a reading in
-    a short run counts as neither)."""
+    a short run counts as neither; columns not in ``seen_cols`` count as neither)."""
     n_bins, n_tan = hist_all.shape
     two_pi = 2.0 * math.pi
     n_u = rx.shape[0]
+    # the columns inside the sensor's border: [u0, u1)
+    u0 = 0
+    while u0 < n_u and not seen_cols[u0]:
+        u0 += 1
+    u1 = n_u
+    while u1 > u0 and not seen_cols[u1 - 1]:
+        u1 -= 1
     empty = np.zeros(n_u, dtype=np.bool_)
     for v in range(ry.shape[0]):
         y = ry[v]
         # empty: in a run of pixels without a reading that is at least min_run long or
         # runs to the image's side (shorter runs between readings: holes, shadows)
-        u = 0
-        while u < n_u:
+        u = u0
+        while u < u1:
             if valid[v, u]:
                 empty[u] = False
                 u += 1
                 continue
             w = u
-            while w < n_u and not valid[v, w]:
+            while w < u1 and not valid[v, w]:
                 w += 1
-            keep = w - u >= min_run or u == 0 or w == n_u
+            keep = w - u >= min_run or u == u0 or w == u1
             for q in range(u, w):
-                empty[q] = keep
+                empty[q] = keep and seen_cols[q]
             u = w
-        for u in range(n_u):
+        for u in range(u0, u1):
+            if not (valid[v, u] or empty[u]):
+                continue
             x = rx[u]
             dz = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]
             if dz < 0.0:
@@ -231,8 +250,7 @@ def _bin_rays(
             ai = math.floor(rel / az_step)
             if ai < 0 or ai >= n_bins:
                 continue
-            if valid[v, u] or empty[u]:
-                hist_all[ai, ti] += 1
+            hist_all[ai, ti] += 1
             if empty[u]:
                 hist_empty[ai, ti] += 1
 
