@@ -628,6 +628,12 @@ class OutputConfig:
     passage_tolerance: float = param(
         0.3, "m", "a wall that starts this close to a wall line's gap runs on from that gap"
     )
+    passage_open_ends: bool = param(
+        False,
+        "",
+        "also part where the other wall runs on passage_open_depth and is not seen to end (off:"
+        " no change on the validation range, +0.19 / +0.17 on the development range)",
+    )
     passage_open_depth: float = param(
         0.3,
         "m",

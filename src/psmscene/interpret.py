@@ -159,7 +159,7 @@ class Interpreter:
             self.passage_ids,
             out.passage_depth,
             out.passage_tolerance,
-            out.passage_open_depth,
+            out.passage_open_depth if out.passage_open_ends else math.inf,
         )
 
     def _result(self, p: Percept, step: FilterStep, timings: dict[str, float]) -> FrameResult:

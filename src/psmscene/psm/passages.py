@@ -11,7 +11,8 @@ its segments where another wall B, at least 45 degrees to A, has a segment that 
 within ``output.passage_tolerance`` of A's line and runs on behind A (on the side away from
 the camera) for more than ``output.passage_depth`` -- or for more than
 ``output.passage_open_depth`` with its far end indefinite (not seen to end: the sensor's
-range or the view ends there, where a niche's sides would end at its back wall). The
+range or the view ends there, where a niche's sides would end at its back wall; only with
+``output.passage_open_ends``, off by default: it changed nothing on the validation range). The
 camera has seen B there through the gap, so the gap is the mouth of a passage. The pieces are separate walls of the output
 model; the first keeps A's id, each later one gets an id of its own for the rest of the
 run (:class:`PassageIds`).
