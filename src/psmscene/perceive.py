@@ -214,8 +214,8 @@ class Perception:
         fov = loc.frame.camera.horizontal_fov
         profile = build_profile(world_pts, world_from_cam[:2, 3], heading, fov, cfg.freespace)
         if cfg.freespace.empty_share <= 1.0:
-            rays = cached_pixel_rays(loc.frame.camera, cfg.grid.stride)
             camera = loc.frame.camera
+            rays = cached_pixel_rays(camera, cfg.grid.stride)
             profile.empty = empty_rays(
                 profile, rays, valid, world_from_cam, camera.fx, cfg.grid.stride, cfg.freespace
             )

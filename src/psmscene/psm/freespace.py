@@ -377,17 +377,25 @@ def _seen_empty(
         return seen
     # keep runs of consecutive bins at least empty_min_width long along the line
     out = np.zeros_like(seen)
-    n = seen.size
+    for i, j in _runs(seen, bins):
+        if abs(float(t[j] - t[i])) >= cfg.empty_min_width:
+            out[i : j + 1] = True
+    return out
+
+
+def _runs(flags: np.ndarray, bins: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of each run of set ``flags`` over consecutive profile ``bins``."""
+    out: list[tuple[int, int]] = []
+    n = flags.size
     i = 0
     while i < n:
-        if not seen[i]:
+        if not flags[i]:
             i += 1
             continue
         j = i
-        while j + 1 < n and seen[j + 1] and bins[j + 1] == bins[j] + 1:
+        while j + 1 < n and flags[j + 1] and bins[j + 1] == bins[j] + 1:
             j += 1
-        if abs(float(t[j] - t[i])) >= cfg.empty_min_width:
-            out[i : j + 1] = True
+        out.append((i, j))
         i = j + 1
     return out
 
@@ -397,17 +405,8 @@ def violated_intervals(rays: SegmentRays, cfg: FreeSpaceConfig) -> list[tuple[fl
     if rays.bins.size == 0:
         return []
     out: list[tuple[float, float]] = []
-    v, bins, n = rays.violated, rays.bins, rays.bins.size
-    i = 0
-    while i < n:
-        if not v[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and v[j + 1] and bins[j + 1] == bins[j] + 1:
-            j += 1
+    for i, j in _runs(rays.violated, rays.bins):
         if j - i + 1 >= cfg.min_rays:
             ts = rays.t[i : j + 1]
             out.append((float(ts.min()), float(ts.max())))
-        i = j + 1
     return out
