@@ -348,3 +348,79 @@ def test_parallel_walls_with_floor_seen_between_them_are_not_stacked() -> None:
     xs, ys = np.meshgrid(np.arange(0.0, 4.0, 0.02), np.arange(-0.9, 0.9, 0.02))
     floor.add(np.stack([xs.ravel(), ys.ravel()], axis=1))
     assert stacked_walls(h, cam, G, floor, FS) == []
+
+
+def _with_opening(wall_id: int, y: float, x0: float, x1: float, x2: float, x3: float) -> Wall:
+    """The wall y = ``y`` from x0 to x3 with an opening (occluding ends) from x1 to x2."""
+    I, O = EndpointType.INDEFINITE, EndpointType.OCCLUDING
+    w = Wall.through(wall_id, (x0, y), (x1, y), I, O)
+    more = Wall.through(wall_id, (x2, y), (x3, y), O, I).segments[0]  # on the same line
+    w.segments = sorted([*w.segments, more], key=lambda s: s.start.t)
+    return w
+
+
+def test_the_back_of_a_recess_is_not_a_wall_behind_furniture() -> None:
+    # a corridor wall y = 1.57 with a recess from x = 5.4 to 7.6 whose back wall y = 2.2 is
+    # seen through the opening (near-far-near): both are architecture, neither is furniture
+    I = EndpointType.INDEFINITE
+    side = _with_opening(0, 1.57, 2.7, 5.4, 7.6, 10.0)
+    back = Wall.through(1, (6.1, 2.2), (7.6, 2.2), I, I)
+    cam = np.array([2.0, 0.0])
+    h = PSMHypothesis(0, [side, back], 0.0)
+    assert stacked_walls(h, cam, G) == []
+    g = Config().hypotheses
+    g.furniture_max_length = 100.0  # the near wall's 7.3 m alone would tell (a jog)
+    assert stacked_walls(h, cam, g) == []
+    g.recess_not_stacked = False
+    assert stacked_walls(h, cam, g) == [0]  # the old rule: the near wall is furniture
+
+
+def test_a_wardrobe_between_two_stretches_of_its_wall_is_still_furniture() -> None:
+    # far-near-far: the wall y = -1.0 seen either side of a wardrobe face y = -0.57
+    I = EndpointType.INDEFINITE
+    wall = _with_opening(0, -1.0, 0.0, 3.1, 5.1, 8.0)
+    face = Wall.through(1, (3.1, -0.57), (5.1, -0.57), I, I)
+    h = PSMHypothesis(0, [wall, face], 0.0)
+    assert stacked_walls(h, np.array([1.0, 0.0]), G) == [1]
+
+
+def test_a_long_jog_in_a_wall_line_is_not_furniture() -> None:
+    # the wall y = -1.0 up to x = 3, then (after a 0.45 m step in) y = -0.55 for 7 m: the near
+    # stretch is far longer than furniture, so both are walls
+    I = EndpointType.INDEFINITE
+    far = Wall.through(0, (0.2, -1.0), (3.0, -1.0), I, I)
+    near = Wall.through(1, (3.0, -0.55), (10.4, -0.55), I, I)
+    h = PSMHypothesis(0, [far, near], 0.0)
+    cam = np.array([0.0, 0.0])
+    assert stacked_walls(h, cam, G) == []
+    g = Config().hypotheses
+    g.furniture_max_length = 2.0
+    near.segments[0].end.t = near.segments[0].start.t + 1.9  # a 1.9 m face: furniture
+    assert stacked_walls(h, cam, g) == [1]
+
+
+def test_a_face_seen_close_in_front_of_its_wall_proposes_no_wall() -> None:
+    # one frame sees the wall y = 1.1 and, further on, the face of a cupboard 0.5 m in front
+    # of it, as tall as the room (its top unseen: the capped-plane rule cannot tell)
+    wall = Surface(np.array([0.5, 1.1]), np.array([3.0, 1.1]), 2.6)
+    face = Surface(np.array([3.0, 0.6]), np.array([4.6, 0.6]), 2.6)
+    side = Surface(np.array([3.0, 0.6]), np.array([3.0, 1.1]), 2.6)
+    profile, feats = _frame([wall, face, side], (0.0, 0.0), math.radians(15))
+    cands = wall_candidates(feats, G, MAX_H)
+    hyps = simple_hypotheses(cands, profile, None, IdSource(), 0, G, FS, VIS)
+    assert any(_has_wall(h, math.pi / 2, 1.1) for h in hyps)
+    assert not any(_has_wall(h, math.pi / 2, 0.6, tol_d=0.1) for h in hyps)
+    g = Config().hypotheses
+    g.furniture_candidates = False  # the rule off: the face is proposed as a wall too
+    hyps = simple_hypotheses(cands, profile, None, IdSource(), 0, g, FS, VIS)
+    assert any(_has_wall(h, math.pi / 2, 0.6, tol_d=0.1) for h in hyps)
+
+
+def test_two_shelves_with_a_gap_are_furniture_though_they_span_more_than_one() -> None:
+    # two shelf faces 0.45 m in front of the wall y = 1.0, 1.3 m and 0.7 m long with 1.1 m
+    # between them: the line spans 3.1 m but no stretch of it is longer than furniture
+    I = EndpointType.INDEFINITE
+    wall = Wall.through(0, (-2.0, 1.0), (6.0, 1.0), I, I)
+    shelves = _with_opening(1, 0.55, 0.0, 1.3, 2.4, 3.1)
+    h = PSMHypothesis(0, [wall, shelves], 0.0)
+    assert stacked_walls(h, np.array([1.0, -1.0]), G) == [1]

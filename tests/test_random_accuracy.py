@@ -20,7 +20,6 @@ FRAMES = 30
 FLOOR = 0.94  # Plane and Scene Accuracy; these scenes score 0.96-1.00 today
 
 KNOWN = {
-    ("corridor", 1): "a wardrobe beside the corridor wall becomes the wall; the wall is lost",
     ("junction", 1): "a near, low-texture side wall is not modelled in the first frames",
 }
 
@@ -39,6 +38,7 @@ def _score(family: str, seed: int, tmp_path: Path) -> tuple[float, float]:
     ("family", "seed"),
     [
         ("corridor", 0),
+        ("corridor", 1),  # a wardrobe beside the wall (hypotheses.furniture_candidates)
         ("corridor", 2),
         ("junction", 0),
         ("room", 0),

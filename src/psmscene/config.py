@@ -436,7 +436,8 @@ class HypothesisConfig:
         "",
         "when the set had no walls, the simple hypotheses' children are made and tested on the"
         " same frame (off: it helps the first frame but a wrong wall taken then can stay;"
-        " validation range Scene -1.0)",
+        " validation range Scene -1.0, then +0.39 Plane / -0.01 Scene with wall loss 5.3 ->"
+        " 5.6 % after the furniture rules)",
     )
     max_hypotheses: int = param(40, "", "cap on the hypothesis set")
     prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
@@ -511,6 +512,24 @@ class HypothesisConfig:
         "",
         "a child whose new wall stands close behind a parallel wall of its parent drops the "
         "parent's wall (furniture in front), instead of being rejected",
+    )
+    recess_not_stacked: bool = param(
+        True,
+        "",
+        "a far wall seen in a gap between two segments of a nearer parallel wall is a recess "
+        "(near-far-near), not a wall behind furniture (far-near-far)",
+    )
+    furniture_max_length: float = param(
+        2.5,
+        "m",
+        "a wall segment longer than this standing close in front of a parallel wall is a jog "
+        "in the wall, not furniture (wardrobes and shelves are narrower)",
+    )
+    furniture_candidates: bool = param(
+        True,
+        "",
+        "of two parallel planes one frame sees close one behind the other (stacked_walls), "
+        "the nearer proposes no wall: it is furniture in front of the farther",
     )
     min_opening: float = param(
         0.3, "m", "a collinear feature this far past an occluding end: new segment"

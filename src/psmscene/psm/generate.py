@@ -378,6 +378,21 @@ def _on_line_of(a: Wall, b: Wall, t: float, same: bool) -> float:
     return float(along_line(a.alpha, a.d, b.point(t)))
 
 
+def _in_gap(near: Wall, far: Wall, tol: float) -> bool:
+    """``far``'s seen extent lies within ``near``'s (up to ``tol``) with its middle in an
+    opening of ``near`` (between two of its segments): the near wall goes on either side
+    of the far one, as the two sides of a recess do. Furniture in front of a wall is the
+    other way round: the wall (far) is seen either side of the furniture (near)."""
+    if len(near.segments) < 2 or not far.segments:
+        return False
+    t = np.sort(along_line(near.alpha, near.d, far.point(np.array(far.extent))))
+    lo, hi = near.extent
+    if t[0] < lo - tol or t[1] > hi + tol:
+        return False
+    mid = 0.5 * float(t[0] + t[1])
+    return any(s.end.t <= mid <= n.start.t for s, n in itertools.pairwise(near.segments))
+
+
 def _floor_open_between(
     a: Wall, b: Wall, lo: float, hi: float, floor: FloorMap, fs: FreeSpaceConfig
 ) -> bool:
@@ -409,7 +424,9 @@ def stacked_walls(
     frame's ``profile``) past where the camera sees through its line, nor across a stretch
     where (given the ``floor`` seen so far) floor was seen on both sides of both lines: two
     walls either side of a corridor or of a recess, nearly in line, are not one behind the
-    other."""
+    other. Nor are two walls stacked when the nearer has a segment longer than furniture
+    (``furniture_max_length``: a jog in the wall line) or when the farther is seen in an
+    opening of the nearer (``recess_not_stacked``: the back of a recess, near-far-near)."""
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
     for a, b in itertools.combinations(h.walls, 2):
@@ -463,7 +480,14 @@ def stacked_walls(
             and _floor_open_between(a, b, gap_lo, gap_hi, floor, fs)
         ):
             continue  # the open ends would have to cross floor seen on both sides
-        if sep > 0 and sep < abs(sa):  # b between the camera and a
+        near_b = sep > 0 and sep < abs(sa)
+        near = b if near_b else a
+        if max(sg.length for sg in near.segments) > g.furniture_max_length:
+            continue  # a stretch longer than furniture: a jog in the wall line, both walls
+        tol = g.stack_min_overlap
+        if g.recess_not_stacked and (_in_gap(b, a, tol) if near_b else _in_gap(a, b, tol)):
+            continue  # near-far-near: the far wall is the back of a recess in the near one
+        if near_b:  # b between the camera and a
             out.append(b.id)
         elif sep < 0:  # a between the camera and b
             out.append(a.id)
@@ -496,6 +520,25 @@ def is_consistent(
     return True
 
 
+def _without_furniture_faces(
+    walls: list[Wall],
+    profile: FreeSpaceProfile,
+    floor: FloorMap | None,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+) -> list[Wall]:
+    """The frame's candidate walls less those standing close in front of a parallel one
+    (:func:`stacked_walls` on the pair): seen together, the nearer plane is the face of
+    furniture against the wall (a wardrobe, a shelf), so no hypothesis proposes it."""
+    front: set[int] = set()
+    for a, b in itertools.combinations(walls, 2):
+        if angle_difference(a.alpha, b.alpha) > g.candidate_angle:
+            continue
+        pair = PSMHypothesis(-1, [a, b], 0.0)
+        front.update(stacked_walls(pair, profile.origin, g, floor, fs, profile))
+    return [w for w in walls if w.id not in front]
+
+
 def simple_hypotheses(
     candidates: list[WallCandidate],
     profile: FreeSpaceProfile,
@@ -509,8 +552,10 @@ def simple_hypotheses(
     """The simple hypotheses of a frame (paper II-F): one wall, two parallel walls, or two
     or three walls joined at dihedral endpoints; only the physically consistent ones."""
     walls = [wall_from_candidate(c, ids.wall(), profile, g, fs) for c in candidates]
-    sets: list[list[Wall]] = [[w.copy()] for w in walls]
     cam = profile.origin
+    if g.physical_priors and g.furniture_candidates:
+        walls = _without_furniture_faces(walls, profile, floor, g, fs)
+    sets: list[list[Wall]] = [[w.copy()] for w in walls]
     n = len(walls)
     for i, j in itertools.combinations(range(n), 2):
         a, b = walls[i], walls[j]
