@@ -443,8 +443,8 @@ def stacked_walls(
         if np.any(off * off[::-1] < 0):  # b crosses a's line: not stacked
             continue
         sep = float(np.mean(off))
-        if abs(sep) >= g.min_wall_separation or not (sep < 0 or sep < abs(sa)):
-            continue  # too far apart, or b beyond the camera: neither stands in front
+        if sep == 0.0 or abs(sep) >= g.min_wall_separation or not (sep < 0 or sep < abs(sa)):
+            continue  # in line, too far apart, or b beyond the camera: neither in front
         # extents, open where an end is indefinite (the wall may go on behind clutter), up to
         # where the camera sees through the line
         tb = along_line(a.alpha, a.d, ends_b)
@@ -480,17 +480,14 @@ def stacked_walls(
             and _floor_open_between(a, b, gap_lo, gap_hi, floor, fs)
         ):
             continue  # the open ends would have to cross floor seen on both sides
-        near_b = sep > 0 and sep < abs(sa)
-        near = b if near_b else a
+        # sep > 0 (and within the camera's distance): b between the camera and a; sep < 0:
+        # a between the camera and b
+        near, far = (b, a) if sep > 0 else (a, b)
         if max(sg.length for sg in near.segments) > g.furniture_max_length:
             continue  # a stretch longer than furniture: a jog in the wall line, both walls
-        tol = g.stack_min_overlap
-        if g.recess_not_stacked and (_in_gap(b, a, tol) if near_b else _in_gap(a, b, tol)):
+        if g.recess_not_stacked and _in_gap(near, far, g.stack_min_overlap):
             continue  # near-far-near: the far wall is the back of a recess in the near one
-        if near_b:  # b between the camera and a
-            out.append(b.id)
-        elif sep < 0:  # a between the camera and b
-            out.append(a.id)
+        out.append(near.id)
     return out
 
 
@@ -530,12 +527,8 @@ def _without_furniture_faces(
     """The frame's candidate walls less those standing close in front of a parallel one
     (:func:`stacked_walls` on the pair): seen together, the nearer plane is the face of
     furniture against the wall (a wardrobe, a shelf), so no hypothesis proposes it."""
-    front: set[int] = set()
-    for a, b in itertools.combinations(walls, 2):
-        if angle_difference(a.alpha, b.alpha) > g.candidate_angle:
-            continue
-        pair = PSMHypothesis(-1, [a, b], 0.0)
-        front.update(stacked_walls(pair, profile.origin, g, floor, fs, profile))
+    seen = PSMHypothesis(-1, walls, 0.0)  # stacked_walls tests its walls pair by pair
+    front = set(stacked_walls(seen, profile.origin, g, floor, fs, profile))
     return [w for w in walls if w.id not in front]
 
 
