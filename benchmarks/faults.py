@@ -8,7 +8,9 @@ range, ``benchmarks/suite.py``) is rendered once; every fault writes a perturbed
 (symlinks where a file is unchanged) and ``psmscene run`` interprets it. The copy's ``gt/``
 is the ground truth of the frames that remain: for perturbations of the images, the
 unperturbed ground truth of the same frames, except that a pixel whose depth the fault
-removed is 0 (CONTRACT.md section 3: ground truth is 0 wherever the input depth is invalid).
+removed is 0 (CONTRACT.md section 3: ground truth is 0 wherever the input depth is invalid);
+for a frozen frame, the truth of the frame whose images it repeats (``frozen_true``: of
+the frame where the camera really was, which no input shows).
 The table gives Plane and Scene Accuracy over all scored frames of all scenes, the change
 against the clean run, and whether any run crashed (an exception or a non-zero exit code).
 
@@ -96,12 +98,16 @@ def jitter(plan: Plan, sigma: float, rng: np.random.Generator) -> Plan:
     ]
 
 
-def freeze(plan: Plan, start: int, length: int) -> Plan:
+def freeze(plan: Plan, start: int, length: int, true_truth: bool = False) -> Plan:
     """The camera repeats frame ``start``'s images for ``length`` frames while the robot moves
-    on (the ground truth stays that of the true frames)."""
+    on. The ground truth of a repeated frame is that of the images it carries (labels
+    describe the pixels delivered; no method can label the view it was not given), or with
+    ``true_truth`` that of where the camera really was (fault ``frozen_true``: the stale
+    frames then score what no input shows, the same for every method)."""
     src = plan[start]
+    gt = (lambda o: o.gt) if true_truth else (lambda o: src.gt)
     return [
-        replace(o, rgb=src.rgb, depth=src.depth) if start <= i < start + length else o
+        replace(o, rgb=src.rgb, depth=src.depth, gt=gt(o)) if start <= i < start + length else o
         for i, o in enumerate(plan)
     ]
 
@@ -202,8 +208,8 @@ def fault_plan(name: str, n: int, stamps: list[float], rng: np.random.Generator)
         return jitter(plan, SIGMA_JITTER, rng)
     if name == "kidnap":
         return kidnap(plan, _window(n, KIDNAP_FRAMES), KIDNAP_FRAMES)
-    if name == "frozen":
-        return freeze(plan, _window(n, freeze_len), freeze_len)
+    if name in ("frozen", "frozen_true"):
+        return freeze(plan, _window(n, freeze_len), freeze_len, name == "frozen_true")
     if name == "out_of_step":
         return out_of_step(plan)
     if name == "stop":
@@ -225,6 +231,7 @@ FAULTS = (
     "jitter",
     "kidnap",
     "frozen",
+    "frozen_true",
     "out_of_step",
     "stop",
     "depth_noise",

@@ -31,10 +31,19 @@ def test_blackout_marks_a_tenth_of_the_depth_images() -> None:
     assert all(o.rgb_op == "" for o in plan)
 
 
-def test_frozen_images_keep_the_true_ground_truth() -> None:
+def test_frozen_images_carry_the_truth_of_the_images_delivered() -> None:
     plan = faults.freeze(faults.clean_plan(STAMPS), 20, 15)
     assert {o.rgb for o in plan[20:35]} == {20} and {o.depth for o in plan[20:35]} == {20}
-    assert [o.gt for o in plan] == list(range(60)) and plan[35].rgb == 35
+    assert {o.gt for o in plan[20:35]} == {20}
+    assert [o.gt for o in plan[:20] + plan[35:]] == list(range(20)) + list(range(35, 60))
+    assert plan[35].rgb == 35
+
+
+def test_frozen_true_keeps_the_truth_of_where_the_camera_was() -> None:
+    plan = faults.fault_plan("frozen_true", 60, STAMPS, np.random.default_rng(0))
+    frozen = [o for o in plan if o.rgb != o.gt]
+    assert len(frozen) == 14 and len({o.rgb for o in frozen}) == 1
+    assert [o.gt for o in plan] == list(range(60))
 
 
 def test_stop_repeats_a_frame_and_shifts_the_rest() -> None:
