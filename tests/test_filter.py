@@ -128,7 +128,7 @@ def _corridor_with_a_room_seen_through_a_doorway() -> list[Surface]:
 
 
 def test_the_first_frame_models_every_wall_it_sees() -> None:
-    """With ``first_children`` (off by default): simple hypotheses hold at most three walls,
+    """With ``first_children`` (on by default): simple hypotheses hold at most three walls,
     joined at corners; the first frame's MAP is their best child, tested on the same frame."""
     surfaces = _corridor_with_a_room_seen_through_a_doorway()
     base = Config()

@@ -432,12 +432,12 @@ class HypothesisConfig:
 
     children_every: int = param(10, "frames", "children are generated every N frames", "II-F")
     first_children: bool = param(
-        False,
+        True,
         "",
         "when the set had no walls, the simple hypotheses' children are made and tested on the"
-        " same frame (off: it helps the first frame but a wrong wall taken then can stay;"
-        " validation range Scene -1.0, then +0.39 Plane / -0.01 Scene with wall loss 5.3 ->"
-        " 5.6 % after the furniture rules)",
+        " same frame (simple hypotheses hold at most three walls; off: the paper, the first"
+        " frame's MAP misses walls; 120 validation scenes +0.40 Plane / +0.13 Scene, the same"
+        " wall loss, Scene p5 -2.6)",
     )
     max_hypotheses: int = param(40, "", "cap on the hypothesis set")
     prune_ratio: float = param(1e-4, "", "drop hypotheses below this share of the MAP posterior")
