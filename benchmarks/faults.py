@@ -105,9 +105,10 @@ def freeze(plan: Plan, start: int, length: int, true_truth: bool = False) -> Pla
     ``true_truth`` that of where the camera really was (fault ``frozen_true``: the stale
     frames then score what no input shows, the same for every method)."""
     src = plan[start]
-    gt = (lambda o: o.gt) if true_truth else (lambda o: src.gt)
     return [
-        replace(o, rgb=src.rgb, depth=src.depth, gt=gt(o)) if start <= i < start + length else o
+        replace(o, rgb=src.rgb, depth=src.depth, gt=o.gt if true_truth else src.gt)
+        if start <= i < start + length
+        else o
         for i, o in enumerate(plan)
     ]
 
