@@ -99,9 +99,14 @@ def _vertical_quad(o, dirs, p0, p1, z0, z1):
 
 
 def render(
-    scene: Scene, noise: bool = True, seed: int = 0, camera: CameraIntrinsics = CAMERA
+    scene: Scene,
+    noise: bool = True,
+    seed: int = 0,
+    camera: CameraIntrinsics = CAMERA,
+    noise_scale: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(depth (H, W) float32 metres, truth ids (H, W) int32) of a scene, full resolution."""
+    """(depth (H, W) float32 metres, truth ids (H, W) int32) of a scene, full resolution;
+    the depth noise is ``noise_scale`` times the Kinect model's."""
     lfc = scene.local_from_camera()
     v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
     rays = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], -1)
@@ -156,7 +161,7 @@ def render(
     ids[depth == 0] = 0
     if noise:
         rng = np.random.default_rng(seed)
-        sigma = 0.0012 + 0.0019 * (depth - 0.4) ** 2
+        sigma = noise_scale * (0.0012 + 0.0019 * (depth - 0.4) ** 2)
         depth = np.where(depth > 0, depth + sigma * rng.standard_normal(depth.shape), 0.0)
         depth = np.round(depth * camera.depth_scale) / camera.depth_scale
     return depth.astype(np.float32), ids
@@ -177,8 +182,10 @@ def run_scene(
     cfg: FeatureConfig | None = None,
     seed: int = 0,
     noise: bool = True,
+    noise_scale: float = 1.0,
+    depth_noise: float = 1.0,
 ):
-    depth, ids = render(scene, noise=noise, seed=seed)
+    depth, ids = render(scene, noise=noise, seed=seed, noise_scale=noise_scale)
     points = backproject(depth, CAMERA, STRIDE)
     ids_grid = ids[::STRIDE, ::STRIDE]
     ground = true_ground(scene, points, ids_grid)
@@ -186,7 +193,7 @@ def run_scene(
     wfc = pose.matrix4() @ ground.local_from_camera
     feats = extract_features(
         points, depth[::STRIDE, ::STRIDE] > 0, ground, wfc, CAMERA, cfg or FeatureConfig(),
-        np.random.default_rng(seed),
+        np.random.default_rng(seed), depth_noise=depth_noise,
     )  # fmt: skip
     return feats, ids_grid, depth
 
@@ -513,3 +520,33 @@ def test_the_side_edge_of_a_wall_end_is_not_seen_over() -> None:
     feats, _, _ = run_scene(scene)
     side = matches(feats, *scene.wall_lines()[0])
     assert side and not any(f.seen_over for f in side)
+
+
+def test_a_far_wall_with_noisier_depth_than_the_model_is_still_one_wall() -> None:
+    """A wall 4.6 m ahead seen by a sensor 1.6 times noisier than the config's model: its
+    map strip is thicker than the line fit's band allows for (J-linkage's RMS test takes it
+    for a blob cut into a band) unless the band grows with the measured noise (module doc 3)."""
+    from psmscene.noise import depth_noise
+
+    scene = Scene(walls=[((4.6, 3.0), (4.6, -3.0))])
+    depth, _ = render(scene, seed=1, noise_scale=1.6)
+    measured = depth_noise(depth[::STRIDE, ::8].astype(np.float64), 0.0012, 0.0019).relative
+    assert measured > 1.1
+    for level, follows, is_wall in (
+        (measured, True, True),
+        (1.0, True, False),
+        (measured, False, False),
+    ):
+        cfg = FeatureConfig(line_inlier_follows_noise=follows)
+        feats, ids, _ = run_scene(scene, cfg=cfg, seed=1, noise_scale=1.6, depth_noise=level)
+        wall = feats.pixel_kind[ids == WALL0]
+        share = float(np.mean(wall == PixelKind.VERTICAL))
+        if is_wall:
+            assert share > 0.9
+            assert len(feats.vertical) == 1
+            da, dd = line_error(
+                feats.vertical[0].alpha, feats.vertical[0].d, *scene.wall_lines()[0]
+            )
+            assert da < math.radians(1.0) and dd < 0.02
+        else:
+            assert share < 0.5

@@ -270,6 +270,15 @@ class FeatureConfig:
     line_inlier_distance_per_m2: float = param(
         0.003, "m/m^2", "extra inlier tolerance per squared range from the camera (depth noise)"
     )
+    line_inlier_follows_noise: bool = param(
+        True, "", "the per-m^2 inlier term x the measured depth noise / the model's, when above 1"
+    )
+    line_noise_reference: float = param(
+        1.0, "", "the measured depth noise (x the model) that line_inlier_distance_per_m2 is for"
+    )
+    line_noise_spacing: int = param(
+        8, "px (full res)", "that noise is measured between readings this far apart in a row"
+    )
     jlinkage_samples: int = param(400, "", "minimal sets sampled by J-linkage", "II-D [13]")
     jlinkage_neighbour_scale: float = param(
         0.5, "m", "scale of the locality bias when sampling point pairs", "II-D [13]"

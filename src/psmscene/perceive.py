@@ -105,6 +105,9 @@ class Perception:
         self.noise = NoiseMonitor(
             grid.noisy_depth_ratio, grid.noise_window, grid.noise_accept_after
         )
+        # the depth noise the line fit allows for (features.line_noise_spacing): the recent
+        # frames' median, noisy frames left out
+        self.line_noise = NoiseMonitor(0.0, grid.noise_window, grid.noise_accept_after)
 
     def limit_depth(self, frame: Frame) -> Frame:
         """The frame with readings beyond ``grid.max_depth`` set to 0 (no reading)."""
@@ -188,7 +191,20 @@ class Perception:
             located.frame.camera,
             self.cfg.features,
             self.rng,
+            depth_noise=self.line_noise.level,
         )
+
+    def _measure_line_noise(self, located: Located) -> None:
+        """Add a frame's depth noise, measured between readings ``features.line_noise_spacing``
+        full-resolution pixels apart, to the level the line fit allows for. Readings that
+        close share the sensor's spatially correlated noise, which the second difference of
+        neighbours cancels; a wall's points on the map scatter by all of it."""
+        fc, pc = self.cfg.features, self.cfg.pose
+        if not fc.line_inlier_follows_noise:
+            return
+        step = max(1, round(fc.line_noise_spacing / self.cfg.grid.stride))
+        z = located.points[:, ::step, 2]
+        self.line_noise.add(depth_noise(z, pc.depth_sigma, pc.depth_sigma_per_m2))
 
     def perceive(self, frame: Frame) -> Percept:
         """All of stage 1: ground, pose, features and the free-space profile (paper II-A,
@@ -206,6 +222,8 @@ class Perception:
         cfg = self.cfg
         loc = tracked.located
         world_from_cam = tracked.world_from_camera
+        if not tracked.noisy:
+            self._measure_line_noise(loc)
         features = self.features(loc, world_from_cam)
         points, valid = loc.points, loc.valid
         k = cfg.freespace.point_stride

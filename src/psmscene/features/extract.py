@@ -35,7 +35,9 @@
    A pixel belongs to a segment when its map point lies within the line inlier distance
    (``line_inlier_distance + line_inlier_distance_per_m2 r^2``, r = range from the camera
    on the map, as in J-linkage) of the line and within the segment's extent plus one
-   cell; a pixel near two segments (a corner) goes to the nearer line. Each feature's line
+   cell (for a sensor noisier than the config's depth model by a factor k > 1, measured by
+   :mod:`psmscene.noise`, the per-m^2 term is k times larger, in J-linkage too: its
+   band-from-a-blob RMS test would otherwise drop a far wall's noisy strip); a pixel near two segments (a corner) goes to the nearer line. Each feature's line
    is refitted (total least squares) on its pixels' map points; its endpoints are the
    extreme projections of those points. Features with fewer than ``min_line_inliers``
    pixels or shorter than ``min_segment_length`` after that give their pixels back. Each
@@ -55,6 +57,7 @@ robot pose it is the frame's local frame.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -1022,11 +1025,15 @@ def _vertical_planes(
     kind: np.ndarray,
     feature: np.ndarray,
     timer: _Timer,
+    noise_scale: float = 1.0,
 ) -> tuple[list[VerticalPlaneFeature], np.ndarray]:
     """Module doc 3: vertical-plane features of the pool; paints VERTICAL (paper II-D)."""
     pidx, world, z = pool
     cam_xy = world_from_camera[:2, 3].astype(np.float64)
     params = JLinkageParams.from_config(fc)
+    if noise_scale > 1.0:
+        per_m2 = params.inlier_distance_per_m2 * noise_scale
+        params = dataclasses.replace(params, inlier_distance_per_m2=per_m2)
     vertical: list[VerticalPlaneFeature] = []
     seg_of = np.full(pidx.size, -1, dtype=np.int64)
     if not pidx.size:
@@ -1102,6 +1109,7 @@ def extract_features(
     *,
     line_fit: LineFitter | None = None,
     timings: dict[str, float] | None = None,
+    depth_noise: float = 1.0,
 ) -> FrameFeatures:
     """Vertical-plane and point-set features of one frame, and each pixel's kind (II-D).
 
@@ -1119,6 +1127,10 @@ def extract_features(
         line_fit: replaces J-linkage: ``line_fit(cell_xy, cell_weights, rng, origin)`` ->
             LineFit (benchmarks use it for the sequential-RANSAC baseline).
         timings: if given, seconds per sub-step are added to it (benchmarks).
+        depth_noise: the sensor's depth noise in units of the config's model (the recent
+            level of :class:`psmscene.noise.NoiseMonitor`). Above 1 (and with
+            ``line_inlier_follows_noise``) the range-dependent part of the line inlier
+            distance grows by that factor (module doc 3).
 
     Returns:
         :class:`~psmscene.frames.FrameFeatures`, finished: every valid pixel has exactly
@@ -1146,9 +1158,13 @@ def extract_features(
         pool = _ground_and_ceiling(pts32, valid_c, ground, world_from_camera, fc, kind)
         timer.lap("classify")
         view = _TopOfView.of(world_from_camera, camera)
+        scale = 1.0
+        if fc.line_inlier_follows_noise and math.isfinite(depth_noise):
+            scale = depth_noise / max(fc.line_noise_reference, 1e-6)
         vertical, seg_of = _vertical_planes(
-            pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer
-        )
+            pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer,
+            scale,
+        )  # fmt: skip
         _mark_seen_over(vertical, feature.reshape(h, w), pts32, valid_c, world_from_camera, fc)
         psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)
         ceiling = detect_ceiling(pts32, valid_c, ground, world_from_camera, fc)
