@@ -326,14 +326,14 @@ def test_walls_either_side_of_a_seen_through_gap_are_not_stacked() -> None:
     south = Wall.through(1, (3.78, -1.9), (3.78, -0.85), I, I)
     cam = np.array([0.2, 0.0])
     h = PSMHypothesis(0, [north, south], 0.0)
-    assert stacked_walls(h, cam, G) == [0]  # without evidence the open ends may meet
+    assert stacked_walls(h.walls, cam, G) == [0]  # without evidence the open ends may meet
     surfaces = [
         Surface(np.array([3.6, 0.97]), np.array([3.6, 1.7]), 2.5),
         Surface(np.array([3.78, -1.9]), np.array([3.78, -0.85]), 2.5),
         Surface(np.array([6.0, -0.85]), np.array([6.0, 0.97]), 2.5),
     ]
     profile, _ = _frame(surfaces, cam, 0.0)
-    assert stacked_walls(h, cam, G, None, FS, profile) == []
+    assert stacked_walls(h.walls, cam, G, None, FS, profile) == []
 
 
 def test_parallel_walls_with_floor_seen_between_them_are_not_stacked() -> None:
@@ -343,11 +343,11 @@ def test_parallel_walls_with_floor_seen_between_them_are_not_stacked() -> None:
     b = Wall.through(1, (2.8, 1.0), (2.8, 3.0), I, I)
     cam = np.array([0.0, 0.0])
     h = PSMHypothesis(0, [a, b], 0.0)
-    assert stacked_walls(h, cam, G) == [1]
+    assert stacked_walls(h.walls, cam, G) == [1]
     floor = FloorMap(FS.floor_cell, 1)
     xs, ys = np.meshgrid(np.arange(0.0, 4.0, 0.02), np.arange(-0.9, 0.9, 0.02))
     floor.add(np.stack([xs.ravel(), ys.ravel()], axis=1))
-    assert stacked_walls(h, cam, G, floor, FS) == []
+    assert stacked_walls(h.walls, cam, G, floor, FS) == []
 
 
 def _with_opening(wall_id: int, y: float, x0: float, x1: float, x2: float, x3: float) -> Wall:
@@ -367,12 +367,12 @@ def test_the_back_of_a_recess_is_not_a_wall_behind_furniture() -> None:
     back = Wall.through(1, (6.1, 2.2), (7.6, 2.2), I, I)
     cam = np.array([2.0, 0.0])
     h = PSMHypothesis(0, [side, back], 0.0)
-    assert stacked_walls(h, cam, G) == []
+    assert stacked_walls(h.walls, cam, G) == []
     g = Config().hypotheses
     g.furniture_max_length = 100.0  # the near wall's 7.3 m alone would tell (a jog)
-    assert stacked_walls(h, cam, g) == []
+    assert stacked_walls(h.walls, cam, g) == []
     g.recess_not_stacked = False
-    assert stacked_walls(h, cam, g) == [0]  # the old rule: the near wall is furniture
+    assert stacked_walls(h.walls, cam, g) == [0]  # the old rule: the near wall is furniture
 
 
 def test_a_wardrobe_between_two_stretches_of_its_wall_is_still_furniture() -> None:
@@ -381,7 +381,7 @@ def test_a_wardrobe_between_two_stretches_of_its_wall_is_still_furniture() -> No
     wall = _with_opening(0, -1.0, 0.0, 3.1, 5.1, 8.0)
     face = Wall.through(1, (3.1, -0.57), (5.1, -0.57), I, I)
     h = PSMHypothesis(0, [wall, face], 0.0)
-    assert stacked_walls(h, np.array([1.0, 0.0]), G) == [1]
+    assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == [1]
 
 
 def test_a_long_jog_in_a_wall_line_is_not_furniture() -> None:
@@ -392,11 +392,11 @@ def test_a_long_jog_in_a_wall_line_is_not_furniture() -> None:
     near = Wall.through(1, (3.0, -0.55), (10.4, -0.55), I, I)
     h = PSMHypothesis(0, [far, near], 0.0)
     cam = np.array([0.0, 0.0])
-    assert stacked_walls(h, cam, G) == []
+    assert stacked_walls(h.walls, cam, G) == []
     g = Config().hypotheses
     g.furniture_max_length = 2.0
     near.segments[0].end.t = near.segments[0].start.t + 1.9  # a 1.9 m face: furniture
-    assert stacked_walls(h, cam, g) == [1]
+    assert stacked_walls(h.walls, cam, g) == [1]
 
 
 def test_a_face_seen_close_in_front_of_its_wall_proposes_no_wall() -> None:
@@ -423,4 +423,4 @@ def test_two_shelves_with_a_gap_are_furniture_though_they_span_more_than_one() -
     wall = Wall.through(0, (-2.0, 1.0), (6.0, 1.0), I, I)
     shelves = _with_opening(1, 0.55, 0.0, 1.3, 2.4, 3.1)
     h = PSMHypothesis(0, [wall, shelves], 0.0)
-    assert stacked_walls(h, np.array([1.0, -1.0]), G) == [1]
+    assert stacked_walls(h.walls, np.array([1.0, -1.0]), G) == [1]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -409,14 +410,14 @@ def _floor_open_between(
 
 
 def stacked_walls(
-    h: PSMHypothesis,
+    walls: Sequence[Wall],
     camera_xy: np.ndarray,
     g: HypothesisConfig,
     floor: FloorMap | None = None,
     fs: FreeSpaceConfig | None = None,
     profile: FreeSpaceProfile | None = None,
 ) -> list[int]:
-    """Ids of walls standing close in front of a parallel wall of ``h`` (as seen from the
+    """Ids of walls standing close in front of a parallel one of ``walls`` (as seen from the
     camera) over an overlapping stretch: two walls that near, one behind the other, are not
     architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe).
 
@@ -429,7 +430,7 @@ def stacked_walls(
     opening of the nearer (``recess_not_stacked``: the back of a recess, near-far-near)."""
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
-    for a, b in itertools.combinations(h.walls, 2):
+    for a, b in itertools.combinations(walls, 2):
         if (
             angle_difference(a.alpha, b.alpha) > g.candidate_angle
             or not a.segments
@@ -507,7 +508,7 @@ def is_consistent(
         return True
     if any(is_short_and_bounded(w, g, fs, h.walls, profile, floor) for w in h.walls):
         return False
-    if stacked_walls(h, profile.origin, g, floor, fs, profile):
+    if stacked_walls(h.walls, profile.origin, g, floor, fs, profile):
         return False
     for w in h.walls:
         for s in w.segments:
@@ -527,8 +528,7 @@ def _without_furniture_faces(
     """The frame's candidate walls less those standing close in front of a parallel one
     (:func:`stacked_walls` on the pair): seen together, the nearer plane is the face of
     furniture against the wall (a wardrobe, a shelf), so no hypothesis proposes it."""
-    seen = PSMHypothesis(-1, walls, 0.0)  # stacked_walls tests its walls pair by pair
-    front = set(stacked_walls(seen, profile.origin, g, floor, fs, profile))
+    front = set(stacked_walls(walls, profile.origin, g, floor, fs, profile))
     return [w for w in walls if w.id not in front]
 
 
@@ -646,7 +646,9 @@ def _drop_furniture_in_front(
     the old one (its corners become occluding). A new wall in front of an old one is not
     touched (the child is then inconsistent: the new wall is the furniture)."""
     nearer = [
-        i for i in stacked_walls(child, profile.origin, g, floor, fs, profile) if i not in added
+        i
+        for i in stacked_walls(child.walls, profile.origin, g, floor, fs, profile)
+        if i not in added
     ]
     if not nearer:
         return
@@ -694,7 +696,7 @@ def repair_violations(
                 continue  # the camera sees through most of it: drop the segment
             new_segments.extend(split_at_intervals(s, intervals, g))
         w.segments = new_segments
-    stacked = set(stacked_walls(child, profile.origin, g, floor, fs, profile))
+    stacked = set(stacked_walls(child.walls, profile.origin, g, floor, fs, profile))
     for w in child.walls:
         if w.segments and (
             is_short_and_bounded(w, g, fs, child.walls, profile, floor) or w.id in stacked
