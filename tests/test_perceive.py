@@ -94,3 +94,29 @@ def test_a_burst_of_depth_noise_does_not_change_the_model() -> None:
     cfg.grid.noisy_depth_ratio = 0.0  # off: every frame steps the filter
     off = Interpreter(cfg)
     assert not any(off.step(f).noisy for f in burst)
+
+
+def test_the_line_fit_allows_for_the_measured_depth_noise() -> None:
+    """Perception measures the depth noise the line fit allows for (features.line_noise_*):
+    about the model's for a sensor like the model, clearly above it for a noisier one;
+    nothing with line_inlier_follows_noise off."""
+    from types import SimpleNamespace
+
+    from test_extract import CAMERA, Scene, render
+
+    from psmscene.camera import backproject
+
+    scene = Scene(walls=[((4.6, 3.0), (4.6, -3.0))])
+    levels = {}
+    for scale in (1.0, 1.6):
+        depth, _ = render(scene, seed=2, noise_scale=scale)
+        located = SimpleNamespace(points=backproject(depth, CAMERA, Config().grid.stride))
+        perception = Perception(Config())
+        for _ in range(3):
+            perception.measure_line_noise(located)  # type: ignore[arg-type]
+        levels[scale] = perception.line_noise.level
+    assert levels[1.0] < 1.0 < 1.1 < levels[1.6]
+    assert 1.4 < levels[1.6] / levels[1.0] < 1.8
+    off = Perception(Config.from_dict({"features": {"line_inlier_follows_noise": False}}))
+    off.measure_line_noise(located)  # type: ignore[arg-type]
+    assert math.isnan(off.line_noise.level)

@@ -194,7 +194,7 @@ class Perception:
             depth_noise=self.line_noise.level,
         )
 
-    def _measure_line_noise(self, located: Located) -> None:
+    def measure_line_noise(self, located: Located) -> None:
         """Add a frame's depth noise, measured between readings ``features.line_noise_spacing``
         full-resolution pixels apart, to the level the line fit allows for. Readings that
         close share the sensor's spatially correlated noise, which the second difference of
@@ -223,7 +223,7 @@ class Perception:
         loc = tracked.located
         world_from_cam = tracked.world_from_camera
         if not tracked.noisy:
-            self._measure_line_noise(loc)
+            self.measure_line_noise(loc)
         features = self.features(loc, world_from_cam)
         points, valid = loc.points, loc.valid
         k = cfg.freespace.point_stride

@@ -100,8 +100,9 @@ def frame_features(
     the ground and features of :class:`psmscene.perceive.Perception`, as ``run`` has them."""
     perception = Perception(cfg)
     for frame in seq.frames(range(max(0, index - warmup), index)):
-        perception.locate(frame)
+        perception.measure_line_noise(perception.locate(frame))
     located = perception.locate(seq.read(index))
+    perception.measure_line_noise(located)  # the depth noise the line fit allows for
     local = world_from_camera(located.ground, Pose2.identity())
     feats = perception.features(located, local)
     return located.frame, located.ground, located.points, feats
