@@ -37,9 +37,10 @@
    on the map, as in J-linkage) of the line and within the segment's extent plus one
    cell (for a sensor noisier than the config's depth model by a factor k > 1, measured by
    :mod:`psmscene.noise`, the per-m^2 term is k times larger, in J-linkage too: its
-   band-from-a-blob RMS test would otherwise drop a far wall's noisy strip); a pixel near two segments (a corner) goes to the nearer line. Each feature's line
-   is refitted (total least squares) on its pixels' map points; its endpoints are the
-   extreme projections of those points. Features with fewer than ``min_line_inliers``
+   band-from-a-blob RMS test would otherwise drop a far wall's noisy strip); a pixel near
+   two segments (a corner) goes to the nearer line. Each feature's line is refitted (total
+   least squares) on its pixels' map points; its endpoints are the extreme projections of
+   those points. Features with fewer than ``min_line_inliers``
    pixels or shorter than ``min_segment_length`` after that give their pixels back. Each
    feature leaves extraction finished, with its ``top`` (98th percentile of its points'
    heights) and ``visible_top`` (the lower of the heights at which the image's top row cuts
@@ -1127,10 +1128,12 @@ def extract_features(
         line_fit: replaces J-linkage: ``line_fit(cell_xy, cell_weights, rng, origin)`` ->
             LineFit (benchmarks use it for the sequential-RANSAC baseline).
         timings: if given, seconds per sub-step are added to it (benchmarks).
-        depth_noise: the sensor's depth noise in units of the config's model (the recent
-            level of :class:`psmscene.noise.NoiseMonitor`). Above 1 (and with
-            ``line_inlier_follows_noise``) the range-dependent part of the line inlier
-            distance grows by that factor (module doc 3).
+        depth_noise: the sensor's depth noise in units of the config's model
+            (:meth:`psmscene.perceive.Perception.measure_line_noise`: the recent frames'
+            median, measured ``line_noise_spacing`` pixels apart). Over
+            ``line_noise_reference`` (and with ``line_inlier_follows_noise``) the
+            range-dependent part of the line inlier distance grows by the ratio (module
+            doc 3).
 
     Returns:
         :class:`~psmscene.frames.FrameFeatures`, finished: every valid pixel has exactly
