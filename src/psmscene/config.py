@@ -271,7 +271,7 @@ class FeatureConfig:
         0.003, "m/m^2", "extra inlier tolerance per squared range from the camera (depth noise)"
     )
     line_inlier_follows_noise: bool = param(
-        True, "", "the per-m^2 inlier term x the measured depth noise / the model's, when above 1"
+        True, "", "the per-m^2 inlier term x measured depth noise / line_noise_reference, if > 1"
     )
     line_noise_reference: float = param(
         1.0, "", "the measured depth noise (x the model) that line_inlier_distance_per_m2 is for"
