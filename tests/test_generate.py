@@ -372,7 +372,36 @@ def test_the_back_of_a_recess_is_not_a_wall_behind_furniture() -> None:
     g.furniture_max_length = 100.0  # the near wall's 7.3 m alone would tell (a jog)
     assert stacked_walls(h.walls, cam, g) == []
     g.recess_not_stacked = False
+    assert stacked_walls(h.walls, cam, g) == []  # the side is seen first, and is the longer
+    g.recess_past_wall = False
     assert stacked_walls(h.walls, cam, g) == [0]  # the old rule: the near wall is furniture
+
+
+def test_a_corridor_wall_seen_before_the_recess_past_its_end_is_not_furniture() -> None:
+    # corridor-38 of the development range: the corridor wall y = -0.9 seen from x = 1.8 to
+    # 4.0, then past its end the back y = -1.5 of a recess, seen from 5.2 to 6.1 at the edge
+    # of the range (the corridor wall beyond the recess is out of range). The nearer line is
+    # the longer and the one seen first: a wall with a recess, not a wardrobe before a wall.
+    I = EndpointType.INDEFINITE
+    wall = Wall.through(0, (1.8, -0.9), (4.0, -0.9), I, I)
+    back = Wall.through(1, (5.2, -1.5), (6.1, -1.5), I, I)
+    cam = np.array([1.6, 0.2])
+    h = PSMHypothesis(0, [wall, back], 0.0)
+    assert stacked_walls(h.walls, cam, G) == []
+    g = Config().hypotheses
+    g.recess_past_wall = False
+    assert stacked_walls(h.walls, cam, g) == [0]  # the rule off: the wall is furniture
+
+
+def test_a_shelf_seen_after_its_wall_is_furniture_though_longer_than_the_wall_seen() -> None:
+    # corridor-1 of the development range: the wall y = -0.95 seen from 1.45 to 3.1, then a
+    # 1.86 m shelf face y = -0.54 standing against it: the wall is seen before the face, so
+    # the face is furniture although it is seen over more length than the wall
+    I = EndpointType.INDEFINITE
+    wall = Wall.through(0, (1.45, -0.95), (3.1, -0.95), I, I)
+    face = Wall.through(1, (3.14, -0.54), (5.0, -0.54), I, I)
+    h = PSMHypothesis(0, [wall, face], 0.0)
+    assert stacked_walls(h.walls, np.array([0.0, 0.0]), G) == [1]
 
 
 def test_a_wardrobe_between_two_stretches_of_its_wall_is_still_furniture() -> None:

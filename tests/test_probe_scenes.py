@@ -60,10 +60,11 @@ def shelf_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dic
     return _run("shelf_beside_wall", tmp_path_factory.mktemp("shelf"))
 
 
-@pytest.mark.xfail(strict=True, reason="frame 70: the shelf's 1.3 m face is still the left wall "
-                   "and the 0.9 m of wall seen beyond it is not modelled yet (89.5 % of the "
-                   "wall's pixels labelled wall, 90 % needed); from frame 80 it is")  # fmt: skip
 def test_the_wall_beyond_a_tall_shelf_is_not_lost(shelf_run: tuple[Path, Path, dict]) -> None:
+    # frames 60-70 see the shelf's 1.3 m face first and 0.9 m of the wall past its end: the
+    # longer, nearer face is not taken for furniture yet (hypotheses.recess_past_wall), so
+    # the wall beyond is modelled beside it (before that rule: 89.8 % of its pixels at frame
+    # 70); from frame 80 the wall is seen the longer and the face is furniture
     seq, out, _ = shelf_run
     left = [r for r in walls_in_view(seq, out) if r.wall == 100 and r.eligible]
     assert len(left) >= 4

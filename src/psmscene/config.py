@@ -534,6 +534,14 @@ class HypothesisConfig:
         "a wall segment longer than this standing close in front of a parallel wall is a jog "
         "in the wall, not furniture (wardrobes and shelves are narrower)",
     )
+    recess_past_wall: bool = param(
+        True,
+        "",
+        "of two walls stacked close one behind the other, a nearer one that is seen longer and "
+        "nearer the camera along their lines than the farther is a wall with the back of a "
+        "recess seen past its end, not furniture (a wardrobe is shorter than its wall, and "
+        "the wall beside it is seen before it)",
+    )
     furniture_candidates: bool = param(
         True,
         "",

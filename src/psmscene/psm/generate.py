@@ -394,6 +394,31 @@ def _in_gap(near: Wall, far: Wall, tol: float) -> bool:
     return any(s.end.t <= mid <= n.start.t for s, n in itertools.pairwise(near.segments))
 
 
+def _gap_to(t: float, lo: float, hi: float) -> float:
+    """Distance from ``t`` to the interval [lo, hi] (0 inside)."""
+    return max(lo - t, t - hi, 0.0)
+
+
+def _recess_past(
+    a: Wall,
+    b: Wall,
+    near: Wall,
+    cam: np.ndarray,
+    a_seen: tuple[float, float],
+    b_seen: tuple[float, float],
+) -> bool:
+    """Of the stacked pair a, b (seen extents on a's line), is ``near`` both the longer and
+    the one seen nearer the camera along the line? Then the farther is the back of a recess
+    seen past the near wall's end (a corridor wall, then its recess); furniture is the other
+    way round: shorter than the wall behind it, which is seen before it."""
+    t_cam = float(along_line(a.alpha, a.d, cam)[0])
+    a_len, b_len = a_seen[1] - a_seen[0], b_seen[1] - b_seen[0]
+    a_gap, b_gap = _gap_to(t_cam, *a_seen), _gap_to(t_cam, *b_seen)
+    if near is b:
+        return b_len > a_len and b_gap < a_gap
+    return a_len > b_len and a_gap < b_gap
+
+
 def _floor_open_between(
     a: Wall, b: Wall, lo: float, hi: float, floor: FloorMap, fs: FreeSpaceConfig
 ) -> bool:
@@ -488,6 +513,8 @@ def stacked_walls(
             continue  # a stretch longer than furniture: a jog in the wall line, both walls
         if g.recess_not_stacked and _in_gap(near, far, g.stack_min_overlap):
             continue  # near-far-near: the far wall is the back of a recess in the near one
+        if g.recess_past_wall and _recess_past(a, b, near, cam, (lo_c, hi_c), (b_lo_c, b_hi_c)):
+            continue  # near-far, the near the longer: a wall with a recess beyond its end
         out.append(near.id)
     return out
 
