@@ -30,7 +30,7 @@ from psmscene.evaluation.ate import (
     pooled_ate,
 )
 from psmscene.evaluation.walls import WallMatch, compare_walls
-from psmscene.frames import CLUTTER, UNLABELLED, WALL_BASE
+from psmscene.frames import CLUTTER, WALL_BASE
 from psmscene.io.atomic import write_json_atomic
 from psmscene.io.labels import read_label_png
 from psmscene.io.psm_json import read_walls
@@ -77,18 +77,18 @@ def frame_accuracy(pred: np.ndarray, gt: np.ndarray) -> FrameScore:
     g_img = np.asarray(gt)
     if p_img.shape != g_img.shape:
         raise ValueError(f"prediction shape {p_img.shape} != ground-truth shape {g_img.shape}")
-    g_all = g_img.astype(np.uint16, copy=False).ravel()
-    p_all = p_img.astype(np.uint16, copy=False).ravel()
-    mask = g_all != UNLABELLED
-    g = g_all[mask]
-    p = p_all[mask]
-    scored = int(g.size)
+    g = g_img.astype(np.uint16, copy=False).ravel()
+    p = p_img.astype(np.uint16, copy=False).ravel()
+    # on the whole image (no gather of the scored pixels first): unlabelled truth (0) is
+    # below every class it is compared with
+    scored = int(np.count_nonzero(g))
     clutter = int(np.count_nonzero(g == CLUTTER))
     g_wall = g >= WALL_BASE
-    p_wall = p >= WALL_BASE
     # ground, clutter (and any other non-wall value) must be equal on both sides
-    correct = int(np.count_nonzero((p == g) & ~g_wall))
-    both = g_wall & p_wall
+    # (g - 1 wraps 0 round to 65535: the scored values below WALL_BASE are 1..WALL_BASE - 1)
+    scored_below = (g - np.uint16(1)) < np.uint16(WALL_BASE - 1)
+    correct = int(np.count_nonzero((p == g) & scored_below))
+    both = g_wall & (p >= WALL_BASE)
     matches: dict[int, int] = {}
     if both.any():
         pw, gw = p[both], g[both]
