@@ -522,6 +522,25 @@ def test_the_side_edge_of_a_wall_end_is_not_seen_over() -> None:
     assert side and not any(f.seen_over for f in side)
 
 
+def test_a_wall_seen_going_on_above_the_tallest_furniture_is_tall() -> None:
+    """A camera 1.2 m up sees the wall 4.5 m ahead up to 3 m (above ``max_height``, 2.2 m,
+    on its line: ``tall``) and a 2.1 m cabinet 2.9 m ahead, behind whose top it sees the wall
+    (not ``tall``: it stops below the map's height cap)."""
+    scene = Scene(
+        walls=[((4.5, 3.0), (4.5, -3.0))],
+        boxes=[Box((3.2, 0.0), (0.6, 1.5), 0.0, 2.1)],
+        height=1.2,
+        pitch=0.0,
+    )
+    feats, _, _ = run_scene(scene)
+    walls = matches(feats, 0.0, 4.5)
+    (face,) = matches(feats, 0.0, 2.9)
+    assert walls and all(w.tall for w in walls)
+    assert not face.tall
+    feats, _, _ = run_scene(scene, cfg=FeatureConfig(tall_share=0.0))  # the rule off
+    assert not any(f.tall for f in feats.vertical)
+
+
 def test_a_far_wall_with_noisier_depth_than_the_model_is_still_one_wall() -> None:
     """A wall 4.6 m ahead seen by a sensor 1.6 times noisier than the config's model: its
     map strip is thicker than the line fit's band allows for (J-linkage's RMS test takes it

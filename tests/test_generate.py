@@ -413,6 +413,21 @@ def test_a_wardrobe_between_two_stretches_of_its_wall_is_still_furniture() -> No
     assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == [1]
 
 
+def test_a_face_seen_taller_than_furniture_is_no_furniture_in_front_of_a_wall() -> None:
+    # far-near-far like the wardrobe above, but the near face was seen going on above the
+    # tallest furniture (VerticalPlaneFeature.tall): a jog in the wall, not a wardrobe
+    I = EndpointType.INDEFINITE
+    wall = _with_opening(0, -1.0, 0.0, 3.1, 5.1, 8.0)
+    face = Wall.through(1, (3.1, -0.57), (5.1, -0.57), I, I)
+    face.tall = True
+    h = PSMHypothesis(0, [wall, face], 0.0)
+    assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == []
+    assert h.copy().walls[1].tall  # copies keep it
+    g = Config().hypotheses
+    g.tall_not_furniture = False
+    assert stacked_walls(h.walls, np.array([1.0, 0.0]), g) == [1]
+
+
 def test_a_long_jog_in_a_wall_line_is_not_furniture() -> None:
     # the wall y = -1.0 up to x = 3, then (after a 0.45 m step in) y = -0.55 for 7 m: the near
     # stretch is far longer than furniture, so both are walls

@@ -259,6 +259,12 @@ class FeatureConfig:
         0.5, "", "share of a plane's columns seen over for it to be no wall (above 1: off)"
     )
     seen_over_min_columns: int = param(3, "columns", "fewer columns seen: not decided")
+    tall_share: float = param(
+        0.5,
+        "",
+        "a plane seen to go on above max_height (on its line, just above its top edge) in at "
+        "least this share of its top-edge columns is taller than furniture (0: off)",
+    )
     min_height: float = param(
         0.05, "m", "points lower than this above the ground are not map (J-linkage) input"
     )
@@ -533,6 +539,13 @@ class HypothesisConfig:
         "m",
         "a wall segment longer than this standing close in front of a parallel wall is a jog "
         "in the wall, not furniture (wardrobes and shelves are narrower)",
+    )
+    tall_not_furniture: bool = param(
+        True,
+        "",
+        "a wall once seen taller than furniture (features.tall_share) and at least "
+        "min_bounded_wall_length long is never furniture in front of another wall (a pillar "
+        "is as tall, but narrower)",
     )
     recess_past_wall: bool = param(
         True,

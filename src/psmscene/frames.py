@@ -198,6 +198,7 @@ class VerticalPlaneFeature:
     top: float = math.nan  # height of the plane's highest points, metres (world z)
     visible_top: float = math.nan  # height at which the image's top edge cuts the plane
     seen_over: bool = False  # the camera sees what stands behind it just above its top
+    tall: bool = False  # the camera sees it go on above FeatureConfig.max_height (no furniture)
 
     @property
     def length(self) -> float:

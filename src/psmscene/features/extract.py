@@ -898,7 +898,12 @@ def _mark_seen_over(
     the map ``seen_over_margin`` behind the plane's line (the side away from the camera).
     Above a wall there is only more wall or the ceiling, on or before its line; above a
     partition or a cabinet, what stands behind it. Such a plane is no floor-to-ceiling wall
-    (paper II-F, our prior, like ``is_capped``)."""
+    (paper II-F, our prior, like ``is_capped``).
+
+    Sets ``tall`` on the planes the camera sees go on above ``max_height`` (the tallest
+    furniture the map holds): in at least ``tall_share`` of the same columns a pixel just
+    above the top edge sees a point higher than ``max_height`` on the plane's line (within
+    the line fit's inlier distance at its range). Such a plane is no furniture."""
     if not vertical:
         return
     w = feature.shape[1]
@@ -921,17 +926,26 @@ def _mark_seen_over(
         right = (key[2:] - key[1:-1] == 1) & (np.abs(top_r[2:] - top_r[1:-1]) <= 1)
         flat[1:-1] = left & right
     usable = (top_r >= fc.seen_over_rows) & flat
+    above = np.zeros(key.size, dtype=bool)
+    rot_z, cam_z = world_from_camera[2, :3], float(world_from_camera[2, 3])
     for j in range(1, fc.seen_over_rows + 1):
         r = np.maximum(top_r - j, 0)
-        xy = pts32[r, top_c].astype(np.float64) @ rot.T + cam
+        p = pts32[r, top_c].astype(np.float64)
+        xy = p @ rot.T + cam
         behind = -side * (np.einsum("pi,pi->p", xy, n) - d[kk])
-        seen |= valid[r, top_c] & (behind > fc.seen_over_margin)
+        ok = valid[r, top_c]
+        seen |= ok & (behind > fc.seen_over_margin)
+        if fc.tall_share > 0:
+            rng2 = np.sum((xy - cam) ** 2, axis=1)
+            tol = fc.line_inlier_distance + fc.line_inlier_distance_per_m2 * rng2
+            above |= ok & (np.abs(behind) <= tol) & (p @ rot_z + cam_z > fc.max_height)
     count = np.bincount(kk[usable], minlength=len(vertical))
     over = np.bincount(kk[usable], weights=seen[usable], minlength=len(vertical))
+    tall = np.bincount(kk[usable], weights=above[usable], minlength=len(vertical))
     for i, f in enumerate(vertical):
-        f.seen_over = bool(
-            count[i] >= fc.seen_over_min_columns and over[i] >= fc.seen_over_share * count[i]
-        )
+        enough = count[i] >= fc.seen_over_min_columns
+        f.seen_over = bool(enough and over[i] >= fc.seen_over_share * count[i])
+        f.tall = bool(enough and fc.tall_share > 0 and tall[i] >= fc.tall_share * count[i])
 
 
 def _ground_and_ceiling(

@@ -80,6 +80,7 @@ class WallCandidate:
     t1: float
     members: list[int] = field(default_factory=list)  # indices into the frame's features
     support: float = 0.0  # total length of the members, metres
+    tall: bool = False  # a member is seen taller than furniture (VerticalPlaneFeature.tall)
 
     @property
     def centre(self) -> np.ndarray:
@@ -121,6 +122,7 @@ def wall_candidates(
             ends[k].extend([f.start, f.end])
             c.members.append(i)
             c.support += f.length
+            c.tall = c.tall or f.tall
             pts = np.stack(ends[k])
             wts = np.repeat([features[j].length for j in c.members], 2)
             c.alpha, c.d = _fit_line(pts, wts)
@@ -130,7 +132,9 @@ def wall_candidates(
         else:
             alpha, d = normalize_line(f.alpha, f.d)
             t = along_line(alpha, d, np.stack([f.start, f.end]))
-            cands.append(WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length))
+            cands.append(
+                WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length, f.tall)
+            )
             ends.append([f.start, f.end])
     cands.sort(key=lambda c: -c.support)
     return cands[: g.max_candidates]
@@ -203,7 +207,7 @@ def wall_from_candidate(
     if g.physical_priors and len(c.members) > 1:
         rays = rays_through_segment(profile, c.alpha, c.d, c.t0, c.t1, fs)
         segments = split_at_intervals(segment, violated_intervals(rays, fs), g)
-    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment])
+    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment], c.tall)
 
 
 def split_at_intervals(
@@ -394,6 +398,12 @@ def _in_gap(near: Wall, far: Wall, tol: float) -> bool:
     return any(s.end.t <= mid <= n.start.t for s, n in itertools.pairwise(near.segments))
 
 
+def _span(w: Wall) -> float:
+    """Length of ``w``'s extent, first start to last end."""
+    lo, hi = w.extent
+    return float(hi - lo)
+
+
 def _gap_to(t: float, lo: float, hi: float) -> float:
     """Distance from ``t`` to the interval [lo, hi] (0 inside)."""
     return max(lo - t, t - hi, 0.0)
@@ -513,6 +523,8 @@ def stacked_walls(
             continue  # a stretch longer than furniture: a jog in the wall line, both walls
         if g.recess_not_stacked and _in_gap(near, far, g.stack_min_overlap):
             continue  # near-far-near: the far wall is the back of a recess in the near one
+        if g.tall_not_furniture and near.tall and _span(near) >= g.min_bounded_wall_length:
+            continue  # seen taller than furniture, and wider than a pillar: architecture
         if g.recess_past_wall and _recess_past(a, b, near, cam, (lo_c, hi_c), (b_lo_c, b_hi_c)):
             continue  # near-far, the near the longer: a wall with a recess beyond its end
         out.append(near.id)

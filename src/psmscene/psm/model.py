@@ -87,6 +87,7 @@ class Wall:
     d: float
     cov: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
     segments: list[WallSegment] = field(default_factory=list)
+    tall: bool = False  # once seen taller than furniture (VerticalPlaneFeature.tall)
 
     @staticmethod
     def through(
@@ -172,7 +173,10 @@ class Wall:
             self.segments = new
 
     def copy(self) -> Wall:
-        return Wall(self.id, self.alpha, self.d, self.cov.copy(), [s.copy() for s in self.segments])
+        return Wall(
+            self.id, self.alpha, self.d, self.cov.copy(), [s.copy() for s in self.segments],
+            self.tall,
+        )  # fmt: skip
 
 
 @dataclass(slots=True)

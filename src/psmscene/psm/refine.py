@@ -210,6 +210,7 @@ def refine_hypothesis(
         members = associate(w, features, g)
         for i in members:
             ekf_update_wall(w, features[i], g)
+            w.tall = w.tall or features[i].tall
             updates += 1
         if members:
             h.update_dihedral_endpoints()
