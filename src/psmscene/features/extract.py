@@ -911,12 +911,6 @@ def _mark_seen_over(
     kk, top_c = np.nonzero(top >= 0)  # sorted by (plane, column)
     top_r = top[kk, top_c]
     key = kk * w + top_c
-    alpha = np.array([f.alpha for f in vertical])
-    d = np.array([f.d for f in vertical])
-    n = np.stack([np.cos(alpha), np.sin(alpha)], axis=1)[kk]  # (P, 2)
-    rot, cam = world_from_camera[:2, :3], world_from_camera[:2, 3]
-    side = np.sign(n @ cam - d[kk])  # the camera's side of each plane's line
-    seen = np.zeros(key.size, dtype=bool)
     # a column counts where the plane's top is an edge across the image (its neighbour
     # columns' tops within a row), not the steep side edge at an end of the plane, where
     # the pixel above sees past the end, not over the top
@@ -926,22 +920,29 @@ def _mark_seen_over(
         right = (key[2:] - key[1:-1] == 1) & (np.abs(top_r[2:] - top_r[1:-1]) <= 1)
         flat[1:-1] = left & right
     usable = (top_r >= fc.seen_over_rows) & flat
-    above = np.zeros(key.size, dtype=bool)
+    kk, top_c, top_r = kk[usable], top_c[usable], top_r[usable]  # only these columns count
+    alpha = np.array([f.alpha for f in vertical])
+    d = np.array([f.d for f in vertical])[kk]
+    n = np.stack([np.cos(alpha), np.sin(alpha)], axis=1)[kk]  # (P, 2)
+    rot, cam = world_from_camera[:2, :3], world_from_camera[:2, 3]
+    side = np.sign(n @ cam - d)  # the camera's side of each plane's line
+    seen = np.zeros(kk.size, dtype=bool)
+    above = np.zeros(kk.size, dtype=bool)
     rot_z, cam_z = world_from_camera[2, :3], float(world_from_camera[2, 3])
     for j in range(1, fc.seen_over_rows + 1):
-        r = np.maximum(top_r - j, 0)
+        r = top_r - j  # >= 0: usable tops are at least seen_over_rows down
         p = pts32[r, top_c].astype(np.float64)
         xy = p @ rot.T + cam
-        behind = -side * (np.einsum("pi,pi->p", xy, n) - d[kk])
+        behind = -side * (np.einsum("pi,pi->p", xy, n) - d)
         ok = valid[r, top_c]
         seen |= ok & (behind > fc.seen_over_margin)
         if fc.tall_share > 0:
             rng2 = np.sum((xy - cam) ** 2, axis=1)
             tol = fc.line_inlier_distance + fc.line_inlier_distance_per_m2 * rng2
             above |= ok & (np.abs(behind) <= tol) & (p @ rot_z + cam_z > fc.max_height)
-    count = np.bincount(kk[usable], minlength=len(vertical))
-    over = np.bincount(kk[usable], weights=seen[usable], minlength=len(vertical))
-    tall = np.bincount(kk[usable], weights=above[usable], minlength=len(vertical))
+    count = np.bincount(kk, minlength=len(vertical))
+    over = np.bincount(kk, weights=seen, minlength=len(vertical))
+    tall = np.bincount(kk, weights=above, minlength=len(vertical))
     for i, f in enumerate(vertical):
         enough = count[i] >= fc.seen_over_min_columns
         f.seen_over = bool(enough and over[i] >= fc.seen_over_share * count[i])
