@@ -68,10 +68,9 @@ def _edges(z: np.ndarray, jump: np.float32) -> np.ndarray:
 
 def colour_gradient(rgb: np.ndarray) -> np.ndarray:
     """(h, w) float32 gradient magnitude of the grey image on the half-resolution grid (the
-    grey of every second pixel: the conversion is per pixel, so only those are converted)."""
-    half = rgb[::2, ::2]
-    grey = half if half.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(half), cv2.COLOR_RGB2GRAY)
-    g = np.asarray(grey, dtype=np.float32)
+    grey image is subsampled before it is made float: a quarter of the conversion)."""
+    grey = rgb if rgb.ndim == 2 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    g = grey[::2, ::2].astype(np.float32)
     return cv2.magnitude(cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1))
 
 
