@@ -426,6 +426,11 @@ def test_a_face_seen_taller_than_furniture_is_no_furniture_in_front_of_a_wall() 
     g = Config().hypotheses
     g.tall_not_furniture = False
     assert stacked_walls(h.walls, np.array([1.0, 0.0]), g) == [1]
+    # a floor-to-ceiling pillar's 0.5 m face is as tall, but narrower than a wall
+    pillar = Wall.through(1, (3.85, -0.57), (4.35, -0.57), I, I)
+    pillar.tall = True
+    h = PSMHypothesis(0, [wall, pillar], 0.0)
+    assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == [1]
 
 
 def test_a_long_jog_in_a_wall_line_is_not_furniture() -> None:
