@@ -74,6 +74,7 @@ from psmscene.features.jlinkage import (
     LineFit,
     LineSegment2D,
     fit_line_segments,
+    point_thresholds,
 )
 from psmscene.frames import (
     CameraIntrinsics,
@@ -937,8 +938,7 @@ def _mark_seen_over(
         ok = valid[r, top_c]
         seen |= ok & (behind > fc.seen_over_margin)
         if fc.tall_share > 0:
-            rng2 = np.sum((xy - cam) ** 2, axis=1)
-            tol = fc.line_inlier_distance + fc.line_inlier_distance_per_m2 * rng2
+            tol = point_thresholds(xy, fc.line_inlier_distance, fc.line_inlier_distance_per_m2, cam)
             above |= ok & (np.abs(behind) <= tol) & (p @ rot_z + cam_z > fc.max_height)
     count = np.bincount(kk, minlength=len(vertical))
     over = np.bincount(kk, weights=seen, minlength=len(vertical))

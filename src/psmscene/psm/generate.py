@@ -410,23 +410,15 @@ def _gap_to(t: float, lo: float, hi: float) -> float:
 
 
 def _recess_past(
-    a: Wall,
-    b: Wall,
-    near: Wall,
-    cam: np.ndarray,
-    a_seen: tuple[float, float],
-    b_seen: tuple[float, float],
+    near_seen: tuple[float, float], far_seen: tuple[float, float], t_cam: float
 ) -> bool:
-    """Of the stacked pair a, b (seen extents on a's line), is ``near`` both the longer and
-    the one seen nearer the camera along the line? Then the farther is the back of a recess
-    seen past the near wall's end (a corridor wall, then its recess); furniture is the other
-    way round: shorter than the wall behind it, which is seen before it."""
-    t_cam = float(along_line(a.alpha, a.d, cam)[0])
-    a_len, b_len = a_seen[1] - a_seen[0], b_seen[1] - b_seen[0]
-    a_gap, b_gap = _gap_to(t_cam, *a_seen), _gap_to(t_cam, *b_seen)
-    if near is b:
-        return b_len > a_len and b_gap < a_gap
-    return a_len > b_len and a_gap < b_gap
+    """Of two stacked walls (their seen extents on one line, the camera at ``t_cam`` along
+    it), is the nearer both the longer and the one seen nearer the camera? Then the farther
+    is the back of a recess seen past the near wall's end (a corridor wall, then its
+    recess); furniture is the other way round: shorter than the wall behind it, which is
+    seen before it."""
+    longer = near_seen[1] - near_seen[0] > far_seen[1] - far_seen[0]
+    return longer and _gap_to(t_cam, *near_seen) < _gap_to(t_cam, *far_seen)
 
 
 def _floor_open_between(
@@ -525,8 +517,11 @@ def stacked_walls(
             continue  # near-far-near: the far wall is the back of a recess in the near one
         if g.tall_not_furniture and near.tall and _span(near) >= g.min_bounded_wall_length:
             continue  # seen taller than furniture, and wider than a pillar: architecture
-        if g.recess_past_wall and _recess_past(a, b, near, cam, (lo_c, hi_c), (b_lo_c, b_hi_c)):
-            continue  # near-far, the near the longer: a wall with a recess beyond its end
+        if g.recess_past_wall:
+            a_seen, b_seen = (lo_c, hi_c), (b_lo_c, b_hi_c)
+            near_seen, far_seen = (b_seen, a_seen) if near is b else (a_seen, b_seen)
+            if _recess_past(near_seen, far_seen, float(along_line(a.alpha, a.d, cam)[0])):
+                continue  # near-far, the near the longer: a wall with a recess beyond its end
         out.append(near.id)
     return out
 
