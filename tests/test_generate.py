@@ -10,6 +10,7 @@ from psmscene.psm.freespace import build_profile
 from psmscene.psm.generate import (
     IdSource,
     combine,
+    observed_walls,
     repair_violations,
     simple_hypotheses,
     stacked_walls,
@@ -473,3 +474,44 @@ def test_two_shelves_with_a_gap_are_furniture_though_they_span_more_than_one() -
     shelves = _with_opening(1, 0.55, 0.0, 1.3, 2.4, 3.1)
     h = PSMHypothesis(0, [wall, shelves], 0.0)
     assert stacked_walls(h.walls, np.array([1.0, -1.0]), G) == [1]
+
+
+def test_a_hypothesis_cannot_keep_a_furniture_face_by_leaving_out_the_wall_seen_beside_it() -> None:
+    # corridor-49 of the development range: the wall y = -1.8 seen from x = 2 to 4.4, then a
+    # cabinet standing 0.65 m out of it (front y = -1.15 from x = 4.4 to 5.1). A hypothesis
+    # holding the front but not the wall passed the stacked-wall test (it compared only the
+    # hypothesis's own walls) and won on coverage; the wall seen this frame now counts.
+    surfaces = [
+        Surface(np.array([2.0, -1.8]), np.array([4.4, -1.8]), 2.5),
+        Surface(np.array([4.4, -1.8]), np.array([4.4, -1.15]), 2.5),
+        Surface(np.array([4.4, -1.15]), np.array([5.1, -1.15]), 2.5),
+    ]
+    cam = np.array([0.0, 0.0])
+    profile, feats = _frame(surfaces, cam, math.radians(-15))
+    seen = observed_walls(feats, profile, G, FS, MAX_H)
+    assert any(abs(w.d * math.cos(w.alpha - math.pi / 2) + 1.8) < 0.05 for w in seen)
+    I = EndpointType.INDEFINITE
+    front = Wall.through(0, (4.4, -1.15), (5.1, -1.15), I, I)
+    h = PSMHypothesis(0, [front], 0.0)
+    assert repair_violations(h, profile, None, IdSource(), 1, G, FS) is None  # alone: kept
+    child = repair_violations(h, profile, None, IdSource(), 1, G, FS, seen)
+    assert child is not None and not child.walls  # against what the frame sees: furniture
+    # the wall itself is the plane seen: never furniture in front of itself
+    wall = Wall.through(1, (2.0, -1.8), (4.4, -1.8), I, I)
+    keep = PSMHypothesis(1, [wall], 0.0)
+    assert repair_violations(keep, profile, None, IdSource(), 1, G, FS, seen) is None
+
+
+def test_a_short_plane_seen_past_a_walls_end_does_not_make_the_wall_furniture() -> None:
+    # junction-7 of the development range: the corridor wall y = 0.64 seen from x = 3.6 to
+    # 5.4 and, through the side corridor's opening before it, a 0.3 m face y = 1.35 (a
+    # partition in the side corridor). The face is shorter than the wall: no proof that the
+    # wall is furniture in front of it. A plane seen longer than the wall is (the box case).
+    I = EndpointType.INDEFINITE
+    wall = Wall.through(0, (3.6, 0.64), (5.4, 0.64), I, I)
+    face = Wall.through(-1, (3.27, 1.35), (3.58, 1.35), I, I)
+    cam = np.array([0.0, 0.0])
+    assert stacked_walls([wall], cam, G, behind=[face]) == []
+    longer = Wall.through(-1, (1.5, 1.35), (3.58, 1.35), I, I)
+    assert stacked_walls([wall], cam, G, behind=[longer]) == [0]
+    assert stacked_walls([wall], cam, G) == []  # alone it is never furniture

@@ -547,6 +547,13 @@ class HypothesisConfig:
         "min_bounded_wall_length long is never furniture in front of another wall (a pillar "
         "is as tall, but narrower)",
     )
+    stacked_on_seen: bool = param(
+        True,
+        "",
+        "a wall standing close in front of a plane seen in this frame (a wall candidate) and "
+        "seen no longer than it is furniture even when the hypothesis leaves that plane out "
+        "(stacked walls against the frame's evidence, in repair and in new children)",
+    )
     recess_past_wall: bool = param(
         True,
         "",

@@ -39,12 +39,13 @@ from psmscene.psm.generate import (
     IdSource,
     combine,
     duplicate_key,
+    observed_walls,
     repair_violations,
     simple_hypotheses,
     wall_candidates,
 )
 from psmscene.psm.likelihood import LikelihoodTerms, bayes_update, likelihood, normalise, prune
-from psmscene.psm.model import PSMHypothesis
+from psmscene.psm.model import PSMHypothesis, Wall
 from psmscene.psm.refine import refine_hypothesis
 from psmscene.psm.visibility import VisibleWalls, visible_walls
 
@@ -167,15 +168,33 @@ class HypothesisFilter:
         for h in self.hypotheses:
             refine_hypothesis(h, vertical, h.wall_ids(), profile, p.hypotheses, p.freespace)
 
-    def _repair(self, profile: FreeSpaceProfile, floor: FloorMap | None, frame_index: int) -> int:
-        """Physical validity (II-F): hypotheses that hide what the camera observed are
-        replaced by their repaired child. Returns the number repaired."""
+    def _observed(
+        self, vertical: list[VerticalPlaneFeature], profile: FreeSpaceProfile
+    ) -> list[Wall]:
+        """The planes this frame sees that could be walls (``hypotheses.stacked_on_seen``):
+        a hypothesis's wall close in front of one of them is furniture."""
+        p = self.params
+        g = p.hypotheses
+        if not (g.physical_priors and g.stacked_on_seen) or not vertical:
+            return []
+        return observed_walls(vertical, profile, g, p.freespace, p.max_height)
+
+    def _repair(
+        self,
+        profile: FreeSpaceProfile,
+        floor: FloorMap | None,
+        frame_index: int,
+        behind: list[Wall] | None = None,
+    ) -> int:
+        """Physical validity (II-F): hypotheses that hide what the camera observed, or hold
+        the face of furniture in front of a plane ``behind`` seen this frame, are replaced
+        by their repaired child. Returns the number repaired."""
         p = self.params
         repaired = 0
         survivors: list[PSMHypothesis] = []
         for h in self.hypotheses:
             child = repair_violations(
-                h, profile, floor, self.ids, frame_index, p.hypotheses, p.freespace
+                h, profile, floor, self.ids, frame_index, p.hypotheses, p.freespace, behind or ()
             )
             if child is None:
                 survivors.append(h)
@@ -191,11 +210,12 @@ class HypothesisFilter:
         vertical: list[VerticalPlaneFeature],
         profile: FreeSpaceProfile,
         floor: FloorMap | None,
+        behind: list[Wall] | None = None,
     ) -> tuple[int, list[PSMHypothesis]]:
         """II-F: simple hypotheses when the set has no walls, else children of the most
         probable hypotheses, every ``children_every`` frames or when the last frame wanted
-        them. Returns the number added and, when the set had no walls, the simple
-        hypotheses (else [])."""
+        them (``behind``: the planes seen this frame, :meth:`_observed`). Returns the number
+        added and, when the set had no walls, the simple hypotheses (else [])."""
         p = self.params
         g = p.hypotheses
         candidates = wall_candidates(vertical, g, p.max_height)
@@ -212,7 +232,7 @@ class HypothesisFilter:
             self.hypotheses = [h for h in self.hypotheses if h.walls] + simple
             generated = len(simple)
         else:
-            generated = self._add_children(simple, frame_index, profile, floor)
+            generated = self._add_children(simple, frame_index, profile, floor, behind)
         self.last_generation = self.clock
         self._dedupe()
         self._normalise()
@@ -224,9 +244,11 @@ class HypothesisFilter:
         frame_index: int,
         profile: FreeSpaceProfile,
         floor: FloorMap | None,
+        behind: list[Wall] | None = None,
     ) -> int:
         """II-F: children of the ``max_parents`` most probable hypotheses, each combined with
-        each simple hypothesis; the new ones are added. Returns the number added."""
+        each simple hypothesis (consistent also with the planes ``behind`` seen this frame);
+        the new ones are added. Returns the number added."""
         p = self.params
         g = p.hypotheses
         parents = sorted(self.hypotheses, key=lambda h: -h.log_posterior)[: g.max_parents]
@@ -234,7 +256,16 @@ class HypothesisFilter:
         for parent in parents:
             for s in simple:
                 c = combine(
-                    parent, s, profile, floor, self.ids, frame_index, g, p.freespace, p.visibility
+                    parent,
+                    s,
+                    profile,
+                    floor,
+                    self.ids,
+                    frame_index,
+                    g,
+                    p.freespace,
+                    p.visibility,
+                    behind or (),
                 )
                 if c is not None:
                     children.append(c)
@@ -347,13 +378,14 @@ class HypothesisFilter:
         # the frame's evidence stands for the frames lost before it, up to gap_weight_max
         self._weight = float(min(periods, max(self.params.hypotheses.gap_weight_max, 1)))
         self._refine(vertical, profile)
-        repaired = self._repair(profile, floor, frame_index)
-        generated, simple = self._generate(frame_index, vertical, profile, floor)
+        observed = self._observed(vertical, profile)
+        repaired = self._repair(profile, floor, frame_index, observed)
+        generated, simple = self._generate(frame_index, vertical, profile, floor, observed)
         scores = self._score(vertical, point_sets, cam, heading, fov)
         if simple and self.params.hypotheses.first_children:
             # the set had no walls: the simple hypotheses alone hold at most three walls, so
             # their children (tested on the same frame) give the first frame's MAP all walls
-            added = self._add_children(simple, frame_index, profile, floor)
+            added = self._add_children(simple, frame_index, profile, floor, observed)
             if added:
                 generated += added
                 for h in self.hypotheses:

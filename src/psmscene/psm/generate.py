@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -436,6 +436,33 @@ def _floor_open_between(
     )  # fmt: skip
 
 
+def _behind_candidate(w: Wall, o: Wall, cam: np.ndarray, g: HypothesisConfig) -> bool:
+    """Quick test (scalars only): could the seen plane ``o`` stand close behind wall ``w``
+    (parallel, farther from the camera, between ``candidate_offset`` -- the same plane --
+    and ``min_wall_separation`` away)?"""
+    if not w.segments or not o.segments or angle_difference(w.alpha, o.alpha) > g.candidate_angle:
+        return False
+    cw = cam[0] * math.cos(w.alpha) + cam[1] * math.sin(w.alpha) - w.d
+    lo, hi = o.extent
+    tm = 0.5 * (lo + hi)
+    px, py = o.point(np.array([tm]))[0]
+    off = (px * math.cos(w.alpha) + py * math.sin(w.alpha) - w.d) * math.copysign(1.0, cw)
+    return -g.min_wall_separation < off < -g.candidate_offset
+
+
+def observed_walls(
+    features: list[VerticalPlaneFeature],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    fs: FreeSpaceConfig,
+    max_height: float,
+) -> list[Wall]:
+    """The frame's wall candidates (:func:`wall_candidates`) as walls (ids -1, -2, ...): the
+    planes this frame sees that could be walls, for :func:`stacked_walls`' ``behind``."""
+    cands = wall_candidates(features, g, max_height)
+    return [wall_from_candidate(c, -1 - k, profile, g, fs) for k, c in enumerate(cands)]
+
+
 def stacked_walls(
     walls: Sequence[Wall],
     camera_xy: np.ndarray,
@@ -443,10 +470,16 @@ def stacked_walls(
     floor: FloorMap | None = None,
     fs: FreeSpaceConfig | None = None,
     profile: FreeSpaceProfile | None = None,
+    behind: Sequence[Wall] = (),
 ) -> list[int]:
     """Ids of walls standing close in front of a parallel one of ``walls`` (as seen from the
     camera) over an overlapping stretch: two walls that near, one behind the other, are not
     architecture -- the nearer is furniture against the wall (a cabinet, a wardrobe).
+    ``behind`` are planes seen in this frame (:func:`observed_walls`): a wall of ``walls``
+    standing close in front of one of them, and seen no longer than it, is furniture too,
+    whether or not the walls hold that plane (a hypothesis cannot keep a wardrobe's face by
+    leaving out the wall seen beside it; a short plane glimpsed past a wall's end, through
+    an opening, is no proof against the wall); they are never themselves reported.
 
     An indefinite end may go on behind clutter, so it counts as open -- but not (given this
     frame's ``profile``) past where the camera sees through its line, nor across a stretch
@@ -457,7 +490,12 @@ def stacked_walls(
     opening of the nearer (``recess_not_stacked``: the back of a recess, near-far-near)."""
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
-    for a, b in itertools.combinations(walls, 2):
+    pairs: Iterable[tuple[Wall, Wall]] = itertools.combinations(walls, 2)
+    if behind:
+        seen = [(w, o) for w in walls for o in behind if _behind_candidate(w, o, cam[0], g)]
+        pairs = itertools.chain(pairs, seen)
+    observed = {id(o) for o in behind}
+    for a, b in pairs:
         if (
             angle_difference(a.alpha, b.alpha) > g.candidate_angle
             or not a.segments
@@ -511,17 +549,22 @@ def stacked_walls(
         # sep > 0 (and within the camera's distance): b between the camera and a; sep < 0:
         # a between the camera and b
         near, far = (b, a) if sep > 0 else (a, b)
+        if id(near) in observed:
+            continue  # a plane seen this frame is evidence, not a wall to drop
         if max(sg.length for sg in near.segments) > g.furniture_max_length:
             continue  # a stretch longer than furniture: a jog in the wall line, both walls
         if g.recess_not_stacked and _in_gap(near, far, g.stack_min_overlap):
             continue  # near-far-near: the far wall is the back of a recess in the near one
         if g.tall_not_furniture and near.tall and _span(near) >= g.min_bounded_wall_length:
             continue  # seen taller than furniture, and wider than a pillar: architecture
-        if g.recess_past_wall:
-            a_seen, b_seen = (lo_c, hi_c), (b_lo_c, b_hi_c)
-            near_seen, far_seen = (b_seen, a_seen) if near is b else (a_seen, b_seen)
-            if _recess_past(near_seen, far_seen, float(along_line(a.alpha, a.d, cam)[0])):
-                continue  # near-far, the near the longer: a wall with a recess beyond its end
+        a_seen, b_seen = (lo_c, hi_c), (b_lo_c, b_hi_c)
+        near_seen, far_seen = (b_seen, a_seen) if near is b else (a_seen, b_seen)
+        if id(far) in observed and (near_seen[1] - near_seen[0] > far_seen[1] - far_seen[0]):
+            continue  # a plane seen this frame, shorter than the wall: not proof enough
+        if g.recess_past_wall and _recess_past(
+            near_seen, far_seen, float(along_line(a.alpha, a.d, cam)[0])
+        ):
+            continue  # near-far, the near the longer: a wall with a recess beyond its end
         out.append(near.id)
     return out
 
@@ -533,16 +576,18 @@ def is_consistent(
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
     vis: VisibilityConfig,
+    behind: Sequence[Wall] = (),
 ) -> bool:
-    """Physically possible (model.validity_problems), no short bounded walls, and hiding
-    nothing the camera observed."""
+    """Physically possible (model.validity_problems), no short bounded walls, no furniture
+    face (:func:`stacked_walls`, against the planes ``behind`` seen this frame too), and
+    hiding nothing the camera observed."""
     if validity_problems(h, profile.origin, vis):
         return False
     if not g.physical_priors:
         return True
     if any(is_short_and_bounded(w, g, fs, h.walls, profile, floor) for w in h.walls):
         return False
-    if stacked_walls(h.walls, profile.origin, g, floor, fs, profile):
+    if stacked_walls(h.walls, profile.origin, g, floor, fs, profile, behind):
         return False
     for w in h.walls:
         for s in w.segments:
@@ -639,9 +684,11 @@ def combine(
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
     vis: VisibilityConfig,
+    behind: Sequence[Wall] = (),
 ) -> PSMHypothesis | None:
     """A child of ``parent`` with the walls of ``simple`` that it lacks (paper II-F), joined
-    to its walls at dihedral endpoints; None if nothing new or not consistent."""
+    to its walls at dihedral endpoints; None if nothing new or not consistent (``behind``:
+    :func:`is_consistent`)."""
     new_walls = [w for w in simple.walls if not any(_similar(w, pw, g) for pw in parent.walls)]
     if not new_walls:
         return None
@@ -662,7 +709,7 @@ def combine(
     child.update_dihedral_endpoints()
     if g.physical_priors and g.furniture_in_front:
         _drop_furniture_in_front(child, added, profile, g, floor, fs)
-    if not is_consistent(child, profile, floor, g, fs, vis):
+    if not is_consistent(child, profile, floor, g, fs, vis, behind):
         return None
     return child
 
@@ -703,9 +750,11 @@ def repair_violations(
     frame_index: int,
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
+    behind: Sequence[Wall] = (),
 ) -> PSMHypothesis | None:
-    """If the camera sees through walls of ``h`` (or a wall turned out short and bounded),
-    the repaired child; else None.
+    """If the camera sees through walls of ``h`` (or a wall turned out short and bounded,
+    or the face of furniture in front of another wall or of a plane ``behind`` seen this
+    frame: :func:`stacked_walls`), the repaired child; else None.
 
     A violated interval of a segment becomes an opening (the segment is split, the new ends
     occluding); at a segment's end it shortens the segment; if it covers more than
@@ -730,7 +779,7 @@ def repair_violations(
                 continue  # the camera sees through most of it: drop the segment
             new_segments.extend(split_at_intervals(s, intervals, g))
         w.segments = new_segments
-    stacked = set(stacked_walls(child.walls, profile.origin, g, floor, fs, profile))
+    stacked = set(stacked_walls(child.walls, profile.origin, g, floor, fs, profile, behind))
     for w in child.walls:
         if w.segments and (
             is_short_and_bounded(w, g, fs, child.walls, profile, floor) or w.id in stacked
