@@ -488,10 +488,11 @@ def test_a_hypothesis_cannot_keep_a_furniture_face_by_leaving_out_the_wall_seen_
     ]
     cam = np.array([0.0, 0.0])
     profile, feats = _frame(surfaces, cam, math.radians(-15))
-    seen = observed_walls(feats, profile, G, FS, MAX_H)
-    assert any(abs(w.d * math.cos(w.alpha - math.pi / 2) + 1.8) < 0.05 for w in seen)
     I = EndpointType.INDEFINITE
     front = Wall.through(0, (4.4, -1.15), (5.1, -1.15), I, I)
+    seen = observed_walls(wall_candidates(feats, G, MAX_H), profile, G, FS, [front])
+    assert len(seen) == 1  # only the plane that could stand behind the front is made
+    assert abs(seen[0].d * math.cos(seen[0].alpha - math.pi / 2) + 1.8) < 0.05
     h = PSMHypothesis(0, [front], 0.0)
     assert repair_violations(h, profile, None, IdSource(), 1, G, FS) is None  # alone: kept
     child = repair_violations(h, profile, None, IdSource(), 1, G, FS, seen)

@@ -37,6 +37,7 @@ from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
 from psmscene.psm.generate import (
     IdSource,
+    WallCandidate,
     combine,
     duplicate_key,
     observed_walls,
@@ -168,16 +169,15 @@ class HypothesisFilter:
         for h in self.hypotheses:
             refine_hypothesis(h, vertical, h.wall_ids(), profile, p.hypotheses, p.freespace)
 
-    def _observed(
-        self, vertical: list[VerticalPlaneFeature], profile: FreeSpaceProfile
-    ) -> list[Wall]:
+    def _observed(self, candidates: list[WallCandidate], profile: FreeSpaceProfile) -> list[Wall]:
         """The planes this frame sees that could be walls (``hypotheses.stacked_on_seen``):
-        a hypothesis's wall close in front of one of them is furniture."""
-        p = self.params
-        g = p.hypotheses
-        if not (g.physical_priors and g.stacked_on_seen) or not vertical:
+        a hypothesis's wall close in front of one of them is furniture (only those that
+        could stand behind a wall of the set are made)."""
+        g = self.params.hypotheses
+        if not (g.physical_priors and g.stacked_on_seen) or not candidates:
             return []
-        return observed_walls(vertical, profile, g, p.freespace, p.max_height)
+        near = [w for h in self.hypotheses for w in h.walls]
+        return observed_walls(candidates, profile, g, self.params.freespace, near)
 
     def _repair(
         self,
@@ -207,7 +207,7 @@ class HypothesisFilter:
     def _generate(
         self,
         frame_index: int,
-        vertical: list[VerticalPlaneFeature],
+        candidates: list[WallCandidate],
         profile: FreeSpaceProfile,
         floor: FloorMap | None,
         behind: list[Wall] | None = None,
@@ -218,7 +218,6 @@ class HypothesisFilter:
         added and, when the set had no walls, the simple hypotheses (else [])."""
         p = self.params
         g = p.hypotheses
-        candidates = wall_candidates(vertical, g, p.max_height)
         need = not self.hypotheses or all(not h.walls for h in self.hypotheses)
         since = self.clock - self.last_generation  # frame periods, lost frames included
         due = since >= g.children_every
@@ -378,9 +377,10 @@ class HypothesisFilter:
         # the frame's evidence stands for the frames lost before it, up to gap_weight_max
         self._weight = float(min(periods, max(self.params.hypotheses.gap_weight_max, 1)))
         self._refine(vertical, profile)
-        observed = self._observed(vertical, profile)
+        candidates = wall_candidates(vertical, self.params.hypotheses, self.params.max_height)
+        observed = self._observed(candidates, profile)
         repaired = self._repair(profile, floor, frame_index, observed)
-        generated, simple = self._generate(frame_index, vertical, profile, floor, observed)
+        generated, simple = self._generate(frame_index, candidates, profile, floor, observed)
         scores = self._score(vertical, point_sets, cam, heading, fov)
         if simple and self.params.hypotheses.first_children:
             # the set had no walls: the simple hypotheses alone hold at most three walls, so

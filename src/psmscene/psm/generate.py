@@ -451,16 +451,36 @@ def _behind_candidate(w: Wall, o: Wall, cam: np.ndarray, g: HypothesisConfig) ->
 
 
 def observed_walls(
-    features: list[VerticalPlaneFeature],
+    candidates: list[WallCandidate],
     profile: FreeSpaceProfile,
     g: HypothesisConfig,
     fs: FreeSpaceConfig,
-    max_height: float,
+    near: Sequence[Wall],
 ) -> list[Wall]:
     """The frame's wall candidates (:func:`wall_candidates`) as walls (ids -1, -2, ...): the
-    planes this frame sees that could be walls, for :func:`stacked_walls`' ``behind``."""
-    cands = wall_candidates(features, g, max_height)
-    return [wall_from_candidate(c, -1 - k, profile, g, fs) for k, c in enumerate(cands)]
+    planes this frame sees that could be walls, for :func:`stacked_walls`' ``behind``. Only
+    those that could stand close behind one of ``near`` (the test of
+    :func:`_behind_candidate`, vectorised) are made: the others cannot make a wall furniture."""
+    walls = [w for w in near if w.segments]
+    if not candidates or not walls:
+        return []
+    cam = profile.origin
+    wa = np.array([w.alpha for w in walls])
+    wd = np.array([w.d for w in walls])
+    ca = np.array([c.alpha for c in candidates])
+    mid = np.stack([c.centre for c in candidates])  # (K, 2)
+    cos_w, sin_w = np.cos(wa), np.sin(wa)
+    side = np.sign(cam[0] * cos_w + cam[1] * sin_w - wd)  # (W,) the camera's side of each
+    off = (mid[None, :, 0] * cos_w[:, None] + mid[None, :, 1] * sin_w[:, None] - wd[:, None]) * (
+        side[:, None]
+    )  # (W, K) offset of each candidate's middle from each wall, the camera's side > 0
+    diff = np.abs(np.remainder(wa[:, None] - ca[None, :] + np.pi / 2, np.pi) - np.pi / 2)
+    ok = (diff <= g.candidate_angle) & (off > -g.min_wall_separation) & (off < -g.candidate_offset)
+    return [
+        wall_from_candidate(c, -1 - k, profile, g, fs)
+        for k, c in enumerate(candidates)
+        if ok[:, k].any()
+    ]
 
 
 def stacked_walls(
