@@ -516,3 +516,28 @@ def test_a_short_plane_seen_past_a_walls_end_does_not_make_the_wall_furniture() 
     longer = Wall.through(-1, (1.5, 1.35), (3.58, 1.35), I, I)
     assert stacked_walls([wall], cam, G, behind=[longer]) == [0]
     assert stacked_walls([wall], cam, G) == []  # alone it is never furniture
+
+
+def test_a_new_wall_that_bounds_a_short_parent_wall_replaces_it() -> None:
+    # room-3 of the development range: a wardrobe's 0.6 m side face y = 1.0 (x = 3.4 to 4.0)
+    # held as a wall, its far end open; the wall x = 4.0 it stands against is found later.
+    # The child with both is inconsistent (the face becomes short and bounded), so it was
+    # rejected and the face kept the wall out; the child now drops the face instead.
+    surfaces = [
+        Surface(np.array([4.0, -2.0]), np.array([4.0, 2.0]), 2.5),
+        Surface(np.array([3.4, 1.0]), np.array([4.0, 1.0]), 2.5),
+    ]
+    cam = np.array([0.0, 0.0])
+    profile, _ = _frame(surfaces, cam, 0.0)
+    I, O = EndpointType.INDEFINITE, EndpointType.OCCLUDING
+    face = Wall.through(0, (3.4, 1.0), (4.0, 1.0), O, I)
+    parent = PSMHypothesis(0, [face], 0.0)
+    simple = PSMHypothesis(1, [Wall.through(1, (4.0, -2.0), (4.0, 2.0), I, I)], 0.0)
+    ids = IdSource()
+    ids.next_wall = 2
+    child = combine(parent, simple, profile, None, ids, 1, G, FS, VIS)
+    assert child is not None
+    assert [w.id for w in child.walls] == [1]
+    g = Config().hypotheses
+    g.bounded_in_child = False  # the rule off: the child is rejected, the face stays
+    assert combine(parent, simple, profile, None, IdSource(), 1, g, FS, VIS) is None

@@ -528,6 +528,12 @@ class HypothesisConfig:
         "a child whose new wall stands close behind a parallel wall of its parent drops the "
         "parent's wall (furniture in front), instead of being rejected",
     )
+    bounded_in_child: bool = param(
+        True,
+        "",
+        "a child whose new wall bounds a short wall of its parent (the short wall's open end "
+        "meets it, is_short_and_bounded) drops the parent's wall, instead of being rejected",
+    )
     recess_not_stacked: bool = param(
         True,
         "",

@@ -729,6 +729,8 @@ def combine(
     child.update_dihedral_endpoints()
     if g.physical_priors and g.furniture_in_front:
         _drop_furniture_in_front(child, added, profile, g, floor, fs)
+    if g.physical_priors and g.bounded_in_child:
+        _drop_bounded_by_new(child, added, profile, g, floor, fs)
     if not is_consistent(child, profile, floor, g, fs, vis, behind):
         return None
     return child
@@ -754,6 +756,36 @@ def _drop_furniture_in_front(
     if not nearer:
         return
     gone = set(nearer)
+    child.walls = [w for w in child.walls if w.id not in gone]
+    for w in child.walls:
+        for s in w.segments:
+            for e in (s.start, s.end):
+                if e.type is EndpointType.DIHEDRAL and e.partner in gone:
+                    e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
+
+
+def _drop_bounded_by_new(
+    child: PSMHypothesis,
+    added: set[int],
+    profile: FreeSpaceProfile,
+    g: HypothesisConfig,
+    floor: FloorMap | None,
+    fs: FreeSpaceConfig,
+) -> None:
+    """A parent's wall that the child's new walls show to be short and bounded (its open
+    end meets a new wall: it cannot go on through it) is a pillar or furniture face: the
+    child drops it (its corners become occluding) rather than being rejected for it."""
+    gone = {
+        w.id
+        for w in child.walls
+        if w.id not in added
+        and is_short_and_bounded(w, g, fs, child.walls, profile, floor)
+        and not is_short_and_bounded(
+            w, g, fs, [o for o in child.walls if o.id not in added], profile, floor
+        )
+    }
+    if not gone:
+        return
     child.walls = [w for w in child.walls if w.id not in gone]
     for w in child.walls:
         for s in w.segments:
