@@ -775,14 +775,20 @@ def _drop_bounded_by_new(
     """A parent's wall that the child's new walls show to be short and bounded (its open
     end meets a new wall: it cannot go on through it) is a pillar or furniture face: the
     child drops it (its corners become occluding) rather than being rejected for it."""
+    new = [w for w in child.walls if w.id in added]
+    old = [w for w in child.walls if w.id not in added]
+    tol = g.abut_tolerance
     gone = {
         w.id
-        for w in child.walls
-        if w.id not in added
+        for w in old
+        if w.segments
+        and _span(w) < g.min_bounded_wall_length
+        and any(
+            e.type is EndpointType.INDEFINITE and _abuts(w, e.t, new, tol)
+            for e in (w.segments[0].start, w.segments[-1].end)
+        )  # only an open end meeting a new wall can have become bounded
         and is_short_and_bounded(w, g, fs, child.walls, profile, floor)
-        and not is_short_and_bounded(
-            w, g, fs, [o for o in child.walls if o.id not in added], profile, floor
-        )
+        and not is_short_and_bounded(w, g, fs, old, profile, floor)
     }
     if not gone:
         return
