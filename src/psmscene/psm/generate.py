@@ -753,9 +753,12 @@ def _drop_furniture_in_front(
         for i in stacked_walls(child.walls, profile.origin, g, floor, fs, profile)
         if i not in added
     ]
-    if not nearer:
-        return
-    gone = set(nearer)
+    if nearer:
+        _drop_walls(child, set(nearer), g)
+
+
+def _drop_walls(child: PSMHypothesis, gone: set[int], g: HypothesisConfig) -> None:
+    """Remove the walls ``gone`` from ``child``; corners joined to them become occluding."""
     child.walls = [w for w in child.walls if w.id not in gone]
     for w in child.walls:
         for s in w.segments:
@@ -790,14 +793,8 @@ def _drop_bounded_by_new(
         and is_short_and_bounded(w, g, fs, child.walls, profile, floor)
         and not is_short_and_bounded(w, g, fs, old, profile, floor)
     }
-    if not gone:
-        return
-    child.walls = [w for w in child.walls if w.id not in gone]
-    for w in child.walls:
-        for s in w.segments:
-            for e in (s.start, s.end):
-                if e.type is EndpointType.DIHEDRAL and e.partner in gone:
-                    e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
+    if gone:
+        _drop_walls(child, gone, g)
 
 
 def repair_violations(
