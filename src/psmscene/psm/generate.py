@@ -436,18 +436,27 @@ def _floor_open_between(
     )  # fmt: skip
 
 
-def _behind_candidate(w: Wall, o: Wall, cam: np.ndarray, g: HypothesisConfig) -> bool:
-    """Quick test (scalars only): could the seen plane ``o`` stand close behind wall ``w``
-    (parallel, farther from the camera, between ``candidate_offset`` -- the same plane --
-    and ``min_wall_separation`` away)?"""
-    if not w.segments or not o.segments or angle_difference(w.alpha, o.alpha) > g.candidate_angle:
-        return False
-    cw = cam[0] * math.cos(w.alpha) + cam[1] * math.sin(w.alpha) - w.d
-    lo, hi = o.extent
-    tm = 0.5 * (lo + hi)
-    px, py = o.point(np.array([tm]))[0]
-    off = (px * math.cos(w.alpha) + py * math.sin(w.alpha) - w.d) * math.copysign(1.0, cw)
-    return -g.min_wall_separation < off < -g.candidate_offset
+def _stands_behind(
+    walls: Sequence[Wall],
+    alpha: np.ndarray,
+    mid: np.ndarray,
+    cam: np.ndarray,
+    g: HypothesisConfig,
+) -> np.ndarray:
+    """(W, K) bool: could the plane k (line angle ``alpha[k]``, extent's middle ``mid[k]``)
+    stand close behind wall w, as seen from ``cam`` -- parallel, farther from the camera,
+    between ``candidate_offset`` (the same plane) and ``min_wall_separation`` away?"""
+    wa = np.array([w.alpha for w in walls])
+    wd = np.array([w.d for w in walls])
+    cos_w, sin_w = np.cos(wa), np.sin(wa)
+    side = np.sign(cam[0] * cos_w + cam[1] * sin_w - wd)  # (W,) the camera's side of each
+    off = (mid[None, :, 0] * cos_w[:, None] + mid[None, :, 1] * sin_w[:, None] - wd[:, None]) * (
+        side[:, None]
+    )  # (W, K) offset of each plane's middle from each wall, the camera's side > 0
+    diff = np.abs(np.remainder(wa[:, None] - alpha[None, :] + np.pi / 2, np.pi) - np.pi / 2)
+    return (
+        (diff <= g.candidate_angle) & (off > -g.min_wall_separation) & (off < -g.candidate_offset)
+    )
 
 
 def observed_walls(
@@ -459,27 +468,16 @@ def observed_walls(
 ) -> list[Wall]:
     """The frame's wall candidates (:func:`wall_candidates`) as walls (ids -1, -2, ...): the
     planes this frame sees that could be walls, for :func:`stacked_walls`' ``behind``. Only
-    those that could stand close behind one of ``near`` (the test of
-    :func:`_behind_candidate`, vectorised) are made: the others cannot make a wall furniture."""
+    those that could stand close behind one of ``near`` (:func:`_stands_behind`) are made:
+    the others cannot make a wall furniture."""
     walls = [w for w in near if w.segments]
     if not candidates or not walls:
         return []
-    cam = profile.origin
-    wa = np.array([w.alpha for w in walls])
-    wd = np.array([w.d for w in walls])
-    ca = np.array([c.alpha for c in candidates])
-    mid = np.stack([c.centre for c in candidates])  # (K, 2)
-    cos_w, sin_w = np.cos(wa), np.sin(wa)
-    side = np.sign(cam[0] * cos_w + cam[1] * sin_w - wd)  # (W,) the camera's side of each
-    off = (mid[None, :, 0] * cos_w[:, None] + mid[None, :, 1] * sin_w[:, None] - wd[:, None]) * (
-        side[:, None]
-    )  # (W, K) offset of each candidate's middle from each wall, the camera's side > 0
-    diff = np.abs(np.remainder(wa[:, None] - ca[None, :] + np.pi / 2, np.pi) - np.pi / 2)
-    ok = (diff <= g.candidate_angle) & (off > -g.min_wall_separation) & (off < -g.candidate_offset)
+    alpha = np.array([c.alpha for c in candidates])
+    mid = np.stack([c.centre for c in candidates])
+    ok = _stands_behind(walls, alpha, mid, profile.origin, g).any(axis=0)
     return [
-        wall_from_candidate(c, -1 - k, profile, g, fs)
-        for k, c in enumerate(candidates)
-        if ok[:, k].any()
+        wall_from_candidate(c, -1 - k, profile, g, fs) for k, c in enumerate(candidates) if ok[k]
     ]
 
 
@@ -511,8 +509,11 @@ def stacked_walls(
     out: list[int] = []
     cam = np.asarray(camera_xy, dtype=np.float64)[None, :2]
     pairs: Iterable[tuple[Wall, Wall]] = itertools.combinations(walls, 2)
-    if behind:
-        seen = [(w, o) for w in walls for o in behind if _behind_candidate(w, o, cam[0], g)]
+    near_walls = [w for w in walls if w.segments]
+    if behind and near_walls:
+        mid = np.stack([o.point(np.array([0.5 * sum(o.extent)]))[0] for o in behind])
+        ok = _stands_behind(near_walls, np.array([o.alpha for o in behind]), mid, cam[0], g)
+        seen = [(near_walls[i], behind[k]) for i, k in zip(*np.nonzero(ok), strict=True)]
         pairs = itertools.chain(pairs, seen)
     observed = {id(o) for o in behind}
     for a, b in pairs:
