@@ -358,6 +358,32 @@ def test_coverage_weighted_by_length_prefers_the_long_face() -> None:
     )
 
 
+def test_pooled_coverage_weighs_a_point_set_by_its_length() -> None:
+    """One small point set is w_c = 30 % of the paper's coverage whatever its size: a model
+    that explains it (a wall's line run on past its corner) beats the one that explains a
+    1.2 m side wall instead. Pooled over both kinds by seen length, the side wall counts
+    for more than the 0.3 m point set; with no point sets it is the length-weighted share."""
+    rng = np.random.default_rng(3)
+    planes = [vf((0.0, 2.0), (5.0, 2.0)), vf((5.1, 2.0), (5.1, 3.2))]
+    points = [ps((7.0, 2.0), rng)]
+    run_on = PSMHypothesis(0, [Wall.through(0, (-0.1, 2.0), (7.5, 2.0), O, O)])
+    corner = PSMHypothesis(
+        1,
+        [Wall.through(0, (-0.1, 2.0), (5.1, 2.0), O, O), Wall.through(1, (5.1, 2.0), (5.1, 3.3))],
+    )
+    paper = LikelihoodConfig(pooled_coverage=False)
+    pooled = LikelihoodConfig(pooled_coverage=True)
+    cov = {}
+    for name, cfg in (("paper", paper), ("pooled", pooled)):
+        pf = prepare_features(planes, points, cfg)
+        cov[name] = [likelihood(h, pf, 1, cfg).coverage for h in (run_on, corner)]
+    assert cov["paper"][0] > cov["paper"][1]  # the point set outweighs the side wall
+    assert cov["pooled"][1] > cov["pooled"][0]  # the side wall outweighs the point set
+    assert cov["pooled"][1] > 0.95
+    pf = prepare_features(planes, [], pooled)
+    assert likelihood(run_on, pf, 1, pooled).coverage == pytest.approx(5.0 / 6.2)
+
+
 def test_a_weighted_update_is_the_same_observation_made_that_many_times() -> None:
     """A frame after lost ones weighs as the frames it stands for (gap_weight_max): the
     update with weight k is k updates with the same likelihoods."""

@@ -63,3 +63,21 @@ def test_randomised_scenes_stay_above_the_floor(family: str, seed: int, tmp_path
 def test_known_failures_of_the_method(family: str, seed: int, tmp_path: Path) -> None:
     plane, scene = _score(family, seed, tmp_path)
     assert plane >= FLOOR and scene >= FLOOR, (plane, scene)
+
+
+@pytest.mark.slow
+def test_a_wall_seen_down_a_side_corridor_is_modelled_from_the_start(tmp_path: Path) -> None:
+    """Development junction-4: the far wall of the side corridor (true wall 3, a tenth of
+    the image) is seen from frame 0. Its hypothesis leaves a small point set on the main
+    wall's line past the corner unexplained; with the paper's per-kind coverage that one
+    point set outweighed the 1.2 m wall and the wall stayed out of the MAP until frame 15
+    (2 % of its pixels labelled wall at frame 10). Pooled coverage
+    (``likelihood.pooled_coverage``) weighs the point set by its size."""
+    from psmscene.evaluation.wallloss import walls_in_view
+
+    seq = cached_random_scene(4, "junction", 11)
+    out = tmp_path / "out"
+    assert main(["run", str(seq), "--out", str(out), "--quiet"]) == 0
+    row = next(r for r in walls_in_view(seq, out) if r.frame == 10 and r.wall == 103)
+    assert row.pixels >= 0.1 * 640 * 480
+    assert row.share >= 0.9, row

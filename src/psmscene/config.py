@@ -406,6 +406,15 @@ class LikelihoodConfig:
     point_set_fraction: float = param(
         0.7, "", "share of a point set's points within epsilon of the wall", "appendix"
     )
+    pooled_coverage: bool = param(
+        True,
+        "",
+        "eq. 5 over both kinds at once: each feature weighs w_v or w_c times its seen length "
+        "(a point set: the spread of its points along their main axis) to the power "
+        "coverage_length_power, so one small point set weighs what its size says, not w_c of "
+        "the whole coverage (False: the paper's two shares, each kind in its own)",
+        "eq. 5",
+    )
     coverage_length_power: float = param(
         1.0,
         "",

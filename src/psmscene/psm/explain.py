@@ -62,6 +62,7 @@ class PreparedFeatures:
     v_capped: np.ndarray | None = None  # (V,) bool: planes the camera sees above (no wall)
     v_weight: np.ndarray | None = None  # (V,) coverage weight of each plane (None: 1 each)
     v_end_tol: np.ndarray | None = None  # (V, 2) m, extra bound tolerance of each end
+    c_weight: np.ndarray | None = None  # (C,) coverage weight of each point set (pooled)
 
     @property
     def n_v(self) -> int:
@@ -114,6 +115,7 @@ def prepare_features(
         pts.append(p[:, :2].astype(np.float64))
         owner.append(np.full(len(p), k, dtype=np.int64))
         count.append(len(p))
+    power = cfg.coverage_length_power
     return PreparedFeatures(
         v_alpha,
         v_d,
@@ -125,9 +127,20 @@ def prepare_features(
         np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64),
         np.asarray(count, dtype=np.int64),
         None if capped is None else np.asarray(capped, dtype=bool),
-        None if cfg.coverage_length_power == 0.0 else length**cfg.coverage_length_power,
+        None if power == 0.0 else length**power,
         end_tol,
+        np.array([_spread(q) for q in pts]) ** power if cfg.pooled_coverage else None,
     )
+
+
+def _spread(xy: np.ndarray) -> float:
+    """Extent (m) of map points along their main axis: a point set's seen length."""
+    if len(xy) < 2:
+        return 0.0
+    q = xy - xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(q.T @ q)
+    t = q @ vecs[:, -1]
+    return float(t.max() - t.min())
 
 
 @dataclass(slots=True)
@@ -208,6 +221,7 @@ class Explanation:
     c_fraction: np.ndarray  # (C,)
     use_clutter: bool = True
     v_weight: np.ndarray | None = None  # (V,) coverage weights (None: each feature counts 1)
+    c_weight: np.ndarray | None = None  # (C,) point-set weights of pooled coverage (or None)
 
     @property
     def n_v(self) -> int:
@@ -389,6 +403,7 @@ def explain_prepared(
         c_fraction,
         cfg.use_clutter,
         pf.v_weight,
+        pf.c_weight,
     )
 
 

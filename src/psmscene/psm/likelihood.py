@@ -56,6 +56,8 @@ def coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
     if not expl.use_clutter:
         return 1.0  # the ablation: every feature is explained (exactly 1, no rounding)
     nv, nc = expl.n_v, expl.n_c
+    if expl.c_weight is not None:
+        return pooled_coverage(expl, cfg)
     share_v = expl.n_v_explained / nv if nv else 0.0
     if nv and expl.v_weight is not None:
         total = float(expl.v_weight.sum())
@@ -67,6 +69,18 @@ def coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
     if nc:
         return expl.n_c_explained / nc
     return 1.0
+
+
+def pooled_coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
+    """p_c of ``likelihood.pooled_coverage``: the explained share of all features, each
+    weighing w_v or w_c times its seen length (``Explanation.v_weight`` / ``c_weight``)."""
+    wv = np.ones(expl.n_v) if expl.v_weight is None else expl.v_weight
+    wc = np.ones(expl.n_c) if expl.c_weight is None else expl.c_weight
+    total = cfg.w_v * float(wv.sum()) + cfg.w_c * float(wc.sum())
+    if total <= 0.0:
+        return 1.0 if expl.n_v + expl.n_c == 0 else 0.0
+    done = cfg.w_v * float(wv[expl.v_explained].sum()) + cfg.w_c * float(wc[expl.c_explained].sum())
+    return done / total
 
 
 def rms_error(expl: Explanation, cfg: LikelihoodConfig) -> float:
