@@ -116,6 +116,9 @@ def prepare_features(
         owner.append(np.full(len(p), k, dtype=np.int64))
         count.append(len(p))
     power = cfg.coverage_length_power
+    c_pts = np.concatenate(pts) if pts else np.zeros((0, 2))
+    c_owner = np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64)
+    c_count = np.asarray(count, dtype=np.int64)
     return PreparedFeatures(
         v_alpha,
         v_d,
@@ -123,24 +126,36 @@ def prepare_features(
         length,
         u,
         c_xy,
-        np.concatenate(pts) if pts else np.zeros((0, 2)),
-        np.concatenate(owner) if owner else np.zeros(0, dtype=np.int64),
-        np.asarray(count, dtype=np.int64),
+        c_pts,
+        c_owner,
+        c_count,
         None if capped is None else np.asarray(capped, dtype=bool),
         None if power == 0.0 else length**power,
         end_tol,
-        np.array([_spread(q) for q in pts]) ** power if cfg.pooled_coverage else None,
+        _spreads(c_pts, c_owner, c_count) ** power if cfg.pooled_coverage else None,
     )
 
 
-def _spread(xy: np.ndarray) -> float:
-    """Extent (m) of map points along their main axis: a point set's seen length."""
-    if len(xy) < 2:
-        return 0.0
-    q = xy - xy.mean(axis=0)
-    _, vecs = np.linalg.eigh(q.T @ q)
-    t = q @ vecs[:, -1]
-    return float(t.max() - t.min())
+def _spreads(xy: np.ndarray, owner: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """(C,) extent (m) of each point set's map points along their main axis (the major
+    axis of their 2x2 scatter, in closed form): a point set's seen length. ``owner`` holds
+    the point sets' points in consecutive blocks of ``count``."""
+    nc = len(count)
+    out = np.zeros(nc)
+    if nc == 0 or len(xy) == 0:
+        return out
+    n = np.maximum(count, 1).astype(np.float64)
+    mean = np.stack([np.bincount(owner, xy[:, k], nc) / n for k in (0, 1)], axis=1)
+    q = xy - mean[owner]
+    sxx = np.bincount(owner, q[:, 0] * q[:, 0], nc)
+    syy = np.bincount(owner, q[:, 1] * q[:, 1], nc)
+    sxy = np.bincount(owner, q[:, 0] * q[:, 1], nc)
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    t = q[:, 0] * np.cos(theta)[owner] + q[:, 1] * np.sin(theta)[owner]
+    ok = count > 0
+    starts = np.concatenate([[0], np.cumsum(count)[:-1]])[ok]
+    out[ok] = np.maximum.reduceat(t, starts) - np.minimum.reduceat(t, starts)
+    return out
 
 
 @dataclass(slots=True)
