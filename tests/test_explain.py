@@ -7,6 +7,7 @@ from psmscene.config import LikelihoodConfig
 from psmscene.frames import PointSetFeature, VerticalPlaneFeature
 from psmscene.geometry import line_through
 from psmscene.psm.explain import (
+    _spreads,
     explain,
     explain_prepared,
     points_explained_by_wall,
@@ -237,3 +238,17 @@ def test_a_far_plane_end_past_a_corner_is_explained_within_its_depth_noise(
     assert bool(e.v_explained[0]) is explained
     paper = prepare_features([v], [], LikelihoodConfig(epsilon_end_per_m2=0.0), camera_xy=cam)
     assert not explain_prepared(hyp(wall), paper, CFG).v_explained[0]
+
+
+def test_a_point_set_s_seen_length_is_its_extent_along_its_main_axis() -> None:
+    """Pooled coverage weighs a point set by its seen length: 2 m of points along a line at
+    30 degrees measure 2 m (with 2 cm of scatter across it); a single point measures 0."""
+    rng = np.random.default_rng(0)
+    t = np.linspace(-1.0, 1.0, 200)
+    line = np.column_stack([3.0 + t * np.cos(0.52), -1.0 + t * np.sin(0.52)])
+    line += rng.normal(0.0, 0.01, line.shape) * np.array([-np.sin(0.52), np.cos(0.52)])
+    xy = np.vstack([line, [[5.0, 5.0]]])
+    owner = np.array([0] * 200 + [1])
+    got = _spreads(xy, owner, np.array([200, 1]))
+    assert got[0] == pytest.approx(2.0, abs=0.01)
+    assert got[1] == 0.0
