@@ -9,7 +9,10 @@ architectural modelling):
   frame has no point-set features the point-set term is dropped and the weights are
   renormalised, so coverage = |V_i|/|V| (the paper's Fig. 4 table: M1 explains 2 of 4
   vertical features and has coverage 0.50); likewise with no vertical features,
-  coverage = |C_i|/|C|.
+  coverage = |C_i|/|C|. **Pooled** (``pooled_coverage``, the default): one share over
+  both kinds, each feature weighing w_v or w_c times its seen length^p (a point set's:
+  the extent of its points along their major axis), so one small point set no longer
+  weighs w_c of the whole coverage (:func:`pooled_coverage`).
 * error, eq. 6: the w-weighted RMS of the errors of the *explained* features (nan if none).
 * accuracy, eq. 7: 0 if nothing is explained, else ``exp(-error^2 / (2 sigma^2))``.
 * simplicity, eq. 8: ``1 / (1 + exp(gamma (|M_i|_t - n_max)))`` with |M_i|_t the number of
