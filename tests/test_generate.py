@@ -541,3 +541,29 @@ def test_a_new_wall_that_bounds_a_short_parent_wall_replaces_it() -> None:
     g = Config().hypotheses
     g.bounded_in_child = False  # the rule off: the child is rejected, the face stays
     assert combine(parent, simple, profile, None, IdSource(), 1, g, FS, VIS) is None
+
+
+def test_the_side_of_a_recess_between_two_walls_is_a_wall() -> None:
+    """A 0.37 m face between the wall y = 1.13 and the back of a recess at y = 1.5 (both
+    seen well over a metre and taller than furniture) is the recess's side
+    (``hypotheses.jog_sides``); a pillar's side between the wall and a 0.5 m front face stays
+    a pillar face, and so does a cabinet's side whose 2 m front is seen topped."""
+    from dataclasses import replace
+
+    from psmscene.psm.generate import is_short_and_bounded
+
+    d = EndpointType.DIHEDRAL
+    wall = Wall.through(
+        0, np.array([4.52, 1.13]), np.array([7.0, 1.13]), d, EndpointType.INDEFINITE
+    )
+    back = Wall.through(1, np.array([2.4, 1.5]), np.array([4.52, 1.5]), EndpointType.OCCLUDING, d)
+    side = Wall.through(2, np.array([4.52, 1.13]), np.array([4.52, 1.5]), d, d)
+    wall.tall = back.tall = True
+    on, off = replace(G, jog_sides=True), replace(G, jog_sides=False)
+    assert not is_short_and_bounded(side, on, FS, [wall, back, side])
+    assert is_short_and_bounded(side, off, FS, [wall, back, side])
+    front = Wall.through(3, np.array([4.52, 1.5]), np.array([5.02, 1.5]), d, d)
+    front.tall = True
+    assert is_short_and_bounded(side, on, FS, [wall, front, side])
+    cabinet = Wall.through(4, np.array([2.52, 1.5]), np.array([4.52, 1.5]), d, d)
+    assert is_short_and_bounded(side, on, FS, [wall, cabinet, side])

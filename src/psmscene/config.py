@@ -524,6 +524,13 @@ class HypothesisConfig:
         1.0, "m", "a wall with both ends known (not indefinite) is at least this long"
     )
     abut_tolerance: float = param(0.1, "m", "a wall end this close to another wall abuts it")
+    jog_sides: bool = param(
+        True,
+        "",
+        "a short wall running between two parallel walls on different lines, each at least "
+        "min_bounded_wall_length long and seen taller than furniture, is the side of a jog or "
+        "recess, not a pillar face",
+    )
     min_wall_separation: float = param(
         0.8, "m", "parallel walls one behind the other are at least this far apart"
     )

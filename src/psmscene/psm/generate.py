@@ -300,9 +300,9 @@ def connect_corners(h: PSMHypothesis, g: HypothesisConfig) -> None:
         join_at_corner(a, b, g)
 
 
-def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
-    """Does the point at ``t`` on ``w`` lie on a segment of another wall (a T-junction: the
-    wall cannot go on through it)?"""
+def _met_at(w: Wall, t: float, others: list[Wall], tol: float) -> Wall | None:
+    """The other wall (not parallel to ``w``) with a segment through the point at ``t`` on
+    ``w``, if any: the wall ``w`` meets there (a corner or a T-junction)."""
     p = w.point(t)
     for o in others:
         if o.id == w.id or angle_difference(o.alpha, w.alpha) < 0.2:
@@ -310,8 +310,30 @@ def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
         if abs(float(signed_distance(o.alpha, o.d, p[None])[0])) > tol:
             continue
         if o.segment_containing(float(along_line(o.alpha, o.d, p)), tol) is not None:
-            return True
-    return False
+            return o
+    return None
+
+
+def _abuts(w: Wall, t: float, others: list[Wall], tol: float) -> bool:
+    """Does the point at ``t`` on ``w`` lie on a segment of another wall (a T-junction: the
+    wall cannot go on through it)?"""
+    return _met_at(w, t, others, tol) is not None
+
+
+def _joins_two_walls(w: Wall, others: list[Wall], g: HypothesisConfig) -> bool:
+    """``w`` runs between two parallel walls on different lines, each at least
+    ``min_bounded_wall_length`` long and seen taller than furniture: the side of a jog or a
+    recess in a wall. (A pillar's side face meets the wall and the pillar's short front; a
+    wardrobe's, a front whose top is seen.)"""
+    tol = g.abut_tolerance
+    a = _met_at(w, w.segments[0].start.t, others, tol)
+    b = _met_at(w, w.segments[-1].end.t, others, tol)
+    if a is None or b is None or a.id == b.id or angle_difference(a.alpha, b.alpha) > 0.2:
+        return False
+    lo, hi = b.extent
+    offset = abs(float(signed_distance(a.alpha, a.d, b.point(0.5 * (lo + hi))[None])[0]))
+    need = g.min_bounded_wall_length
+    return offset >= tol and a.tall and b.tall and _span(a) >= need and _span(b) >= need
 
 
 def is_short_and_bounded(
@@ -334,6 +356,8 @@ def is_short_and_bounded(
     need = g.min_bounded_wall_length
     length = last.t - first.t
     if length >= need:
+        return False
+    if g.jog_sides and others and _joins_two_walls(w, others, g):
         return False
     tol = g.abut_tolerance
     for e, outward in ((first, -1.0), (last, 1.0)):
