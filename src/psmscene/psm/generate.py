@@ -357,8 +357,6 @@ def is_short_and_bounded(
     length = last.t - first.t
     if length >= need:
         return False
-    if g.jog_sides and others and _joins_two_walls(w, others, g):
-        return False
     tol = g.abut_tolerance
     for e, outward in ((first, -1.0), (last, 1.0)):
         if e.type is not EndpointType.INDEFINITE or _abuts(w, e.t, others or [], tol):
@@ -374,7 +372,8 @@ def is_short_and_bounded(
             ):
                 continue  # ... or floor was seen on both sides of it before
         return False
-    return True
+    # both ends bounded: a pillar or furniture face, unless it is the side of a jog or recess
+    return not (g.jog_sides and others and _joins_two_walls(w, others, g))
 
 
 def _open_limits(

@@ -76,9 +76,11 @@ def coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
 
 def pooled_coverage(expl: Explanation, cfg: LikelihoodConfig) -> float:
     """p_c of ``likelihood.pooled_coverage``: the explained share of all features, each
-    weighing w_v or w_c times its seen length (``Explanation.v_weight`` / ``c_weight``)."""
+    weighing w_v or w_c times its seen length (``Explanation.v_weight`` / ``c_weight``, which
+    prepare_features sets with pooled coverage on)."""
+    wc = expl.c_weight
+    assert wc is not None, "pooled coverage needs the point sets' weights"
     wv = np.ones(expl.n_v) if expl.v_weight is None else expl.v_weight
-    wc = np.ones(expl.n_c) if expl.c_weight is None else expl.c_weight
     total = cfg.w_v * float(wv.sum()) + cfg.w_c * float(wc.sum())
     if total <= 0.0:
         return 1.0 if expl.n_v + expl.n_c == 0 else 0.0
