@@ -60,7 +60,7 @@ class GridConfig:
         "colour and depth out of step (psmscene.sync): the last this many frames' votes for "
         "the depth image whose edges lie on the colour edges decide the lag (0: off)",
     )
-    sync_min_votes: int = param(15, "", "a lag needs at least this many of those votes")
+    sync_min_votes: int = param(8, "", "a lag needs at least this many of those votes")
     sync_ratio: float = param(
         2.0, "", "and this many times the votes of the lag in use, to replace it"
     )

@@ -5,6 +5,11 @@ it was taken with (a dropped or doubled frame in one stream), and the stamps the
 pair is simultaneous when it is not. The images themselves say otherwise: depth edges (a
 jump of ``EDGE_JUMP`` of the depth between neighbouring pixels) lie on colour edges in the
 image taken at the same instant, and off them, by the motion between frames, in the others.
+Both pixels of a jump are edge pixels, so an edge lies centred on the boundary, where the
+colour gradient peaks. (Marking only the pixel left of or above a jump put every edge half a
+pixel to one side of its boundary; a camera whose boundaries moved that way then found the
+next frame's edges on the gradient peak, and in step streams were switched out of step:
+development corridor-18 -3.1 / -3.1 points.)
 
 :func:`realign` votes, for every colour frame of a moving camera, for the depth image among
 those listed with the previous, the same and the next colour frame whose edges fall on the
@@ -33,9 +38,10 @@ from psmscene.jit import nb
 #: a depth edge: neighbouring readings differ by more than this share of the depth
 EDGE_JUMP = 0.1
 #: a vote needs the best alignment this much (relative) above the second best
-VOTE_MARGIN = 0.05
-#: fewer depth-edge pixels than this (on the half-resolution grid): no vote
-MIN_EDGE_PIXELS = 50
+VOTE_MARGIN = 0.08
+#: fewer depth-edge pixels than this (on the half-resolution grid; two per depth jump,
+#: so 50 jumps): no vote
+MIN_EDGE_PIXELS = 100
 
 
 def depth_edges(depth: np.ndarray) -> np.ndarray:
@@ -45,8 +51,8 @@ def depth_edges(depth: np.ndarray) -> np.ndarray:
 
 @nb.njit(cache=True)
 def _edges(z: np.ndarray, jump: np.float32) -> np.ndarray:
-    """Pixels with a reading whose right or lower neighbour has one and differs from it by
-    more than ``jump`` times the smaller of the two (float32 throughout)."""
+    """Both pixels of every pair of horizontal or vertical neighbours with readings that
+    differ by more than ``jump`` times the smaller of the two (float32 throughout)."""
     h, w = z.shape
     edge = np.zeros((h, w), dtype=np.bool_)
     for i in range(h):
@@ -58,11 +64,12 @@ def _edges(z: np.ndarray, jump: np.float32) -> np.ndarray:
                 b = z[i, j + 1]
                 if b > 0 and abs(a - b) > jump * min(a, b):
                     edge[i, j] = True
-                    continue
+                    edge[i, j + 1] = True
             if i + 1 < h:
                 b = z[i + 1, j]
                 if b > 0 and abs(a - b) > jump * min(a, b):
                     edge[i, j] = True
+                    edge[i + 1, j] = True
     return edge
 
 
