@@ -187,6 +187,25 @@ def test_summary_counts_frames_with_far_noisier_depth(
     assert "depth         2 frames far noisier than the recent ones" in summary
 
 
+def test_summary_names_frames_that_repeat_the_frame_before(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    seq = _copy_scene(tmp_path, frames=12)
+    for sub in ("rgb", "depth"):
+        files = sorted((seq / sub).iterdir())
+        for f in files[5:8]:  # a stalled driver: frame 4's images three more times
+            shutil.copy(files[4], f)
+    stems = [f.stem for f in sorted((seq / "rgb").iterdir())][5:8]
+    assert main(["run", str(seq), "--out", str(tmp_path / "out"), "--no-overlays"]) == 0
+    summary = capsys.readouterr().out
+    assert (
+        f"frozen        3 frames repeat the images of the frame before (a stalled stream): "
+        f"{', '.join(stems)};" in summary
+    )
+    assert main(["run", str(_copy_scene(tmp_path / "b")), "--out", str(tmp_path / "o2")]) == 0
+    assert "frozen" not in capsys.readouterr().out
+
+
 # imported by none of a run's stages: each costs start-up time (issue 13)
 NOT_IMPORTED_BY_RUN = (
     "matplotlib",

@@ -289,6 +289,13 @@ def format_summary(
             f"listed with {which} colour frame (the images show the streams out of step; "
             "grid.sync_window = 0 turns this off)"
         )
+    if rec.repeated_stems:
+        n = len(rec.repeated_stems)
+        lines.append(
+            f"  frozen        {n} frames repeat the images of the frame before (a stalled "
+            f"stream): {_first(rec.repeated_stems, n)}; each is labelled from the last new "
+            "frame's pose and model (pose.skip_repeated)"
+        )
     if rec.noisy_frames:
         lines.append(
             f"  depth         {rec.noisy_frames} frames far noisier than the recent ones "

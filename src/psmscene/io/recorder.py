@@ -117,6 +117,7 @@ class Recording:
     clutter_points: int  # voxels in all clutter regions
     metrics: Metrics | None = None  # when a Truth was given
     noisy_frames: int = 0  # frames whose depth was far noisier than the recent frames'
+    repeated_stems: list[str] = field(default_factory=list)  # frames repeating the one before
 
 
 @dataclass(slots=True)
@@ -129,6 +130,7 @@ class _Track:
     predicted: int = 0
     fallbacks: int = 0
     noisy: int = 0
+    repeated: list[str] = field(default_factory=list)
 
 
 class Recorder:
@@ -177,6 +179,8 @@ class Recorder:
         t.predicted += result.pose.predicted
         t.fallbacks += not result.ground.measured
         t.noisy += result.noisy
+        if result.repeated:
+            t.repeated.append(result.stem)
         if result.plane_labels is not None and result.scene_labels is not None:
             for kind, image in (("plane", result.plane_labels), ("scene", result.scene_labels)):
                 rel = Path("labels") / kind / f"{result.stem}.png"
@@ -244,6 +248,7 @@ class Recorder:
             len(clutter_pts),
             metrics,
             t.noisy,
+            list(t.repeated),
         )
 
     def _draw_map(self, final: Interpretation) -> np.ndarray:
