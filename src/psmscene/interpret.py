@@ -60,7 +60,7 @@ class FrameResult:
     wall_ids: dict[int, int] | None = None  # with the labels: model wall id -> label id - 100
     rgb: np.ndarray | None = None  # (H, W, 3) uint8 colour image, unless stage 1 dropped it
     noisy: bool = False  # depth far noisier than the recent frames': the model was not changed
-    repeated: bool = False  # the previous frame's images again (a stalled stream): its result
+    repeated: bool = False  # the previous frame's images again (a stalled stream): result kept
     extra_noise: float = 0.0  # m, that frame's depth noise beyond the recent level
     walls: PSMHypothesis | None = None  # the MAP parted at passages (psm.passages)
 
