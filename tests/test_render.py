@@ -123,6 +123,34 @@ def test_observations_above_the_floor_are_clutter() -> None:
     assert (scene[rows, cols] == GROUND).all()
 
 
+def test_extension_leaves_the_floor_past_its_foot_to_the_floor() -> None:
+    """A wall's indefinite extension is painted where the observation is on it, not on the
+    open floor just past its foot line: there the observed point is nearer the floor than
+    the extension (the thin band of 'wall' across the floor a noisy margin gave)."""
+    from psmscene.psm.model import Endpoint, WallSegment
+
+    t = _camera()
+    # the wall x = 3 ends (indefinitely) at y = 1: the camera looks past its end at the floor
+    w = Wall.through(5, np.array([3.0, 1.0]), np.array([3.0, 6.0]))
+    seg = w.segments[0]
+    w.segments = [WallSegment(Endpoint(seg.start.t, EndpointType.INDEFINITE), seg.end)]
+    h = PSMHypothesis(0, [w])
+    open_floor = project_model(PSMHypothesis(0, []), t, CAM).depth
+    observed = np.where(np.isfinite(open_floor), open_floor, 0.0).astype(np.float32)
+    segment = project_model(h, t, CAM).labels == WALL_BASE + 5
+    proj = project_model(h, t, CAM, observed_depth=observed, margin=0.1)
+    extension = (proj.labels == WALL_BASE + 5) & ~segment
+    # before: every floor pixel within 0.1 m behind the foot line was wall (a band of rows)
+    assert extension.sum() == 0, np.flatnonzero(extension.any(axis=1))
+    # where the observation lies on the extension, it is the wall
+    on_wall = project_model(
+        PSMHypothesis(0, [Wall.through(5, np.array([3.0, -6.0]), np.array([3.0, 6.0]))]), t, CAM
+    )
+    seen = np.where(np.isfinite(on_wall.depth), on_wall.depth, 0.0).astype(np.float32)
+    proj = project_model(h, t, CAM, observed_depth=seen, margin=0.1)
+    assert ((proj.labels == WALL_BASE + 5) & ~segment)[:, 320].sum() > 100
+
+
 def _project_model_arrays(h, world_from_camera, camera, stride=1, observed_depth=None, margin=0.1):
     """The array formulation project_model had before its numba kernel (the reference)."""
     from psmscene.camera import cached_pixel_rays
@@ -168,6 +196,7 @@ def _project_model_arrays(h, world_from_camera, camera, stride=1, observed_depth
                 if open_hi:
                     beyond |= along > last.t
                 ok = beyond & (tw > 0) & (tw < best) & (z_obs > 0) & (z_obs <= tw + margin)
+                ok &= z_obs - tw < best - z_obs
                 best[ok] = tw[ok]
                 labels[ok] = WALL_BASE + w.id
     return labels, best, dz

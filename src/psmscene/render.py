@@ -221,7 +221,9 @@ def _cast_rays(
                         close = zo <= tw + margin32
                     else:
                         close = np.float64(zo) <= np.float64(tw) + margin64
-                    if close:
+                    # and nearer to the extension than to the surface behind it: a floor
+                    # point just past the extension's foot is floor, not a band of wall
+                    if close and (zo - tw) < (b - zo):
                         b = tw
                         lab = label[k]
             best[v, u] = b
