@@ -64,7 +64,9 @@ def project_model(
     With ``observed_depth``, a wall also continues past its *indefinite* ends (its end has
     not been seen, so it may go on) wherever the observation does not contradict it: where
     the pixel's observed point lies in front of the extension (clutter hides the wall
-    there), not behind it (the camera sees past the wall's end).
+    there), not behind it (the camera sees past the wall's end), and is nearer to it than
+    to the surface the ray meets behind it (the floor just past the extension's foot stays
+    floor: with only the margin, it was a thin band of wall across the floor).
 
     One pass over the pixels (numba, :func:`_cast_rays`), in float32 as NumPy would compute
     the same expressions (bit-identical to the array formulation it replaced).
