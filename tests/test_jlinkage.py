@@ -251,6 +251,34 @@ def test_range_dependent_threshold_keeps_a_noisy_far_wall_whole() -> None:
     assert np.mean(result.labels >= 0) > 0.9
 
 
+def test_a_far_wall_with_the_sensors_noise_passes_the_band_test() -> None:
+    """At 6.5 m the depth model's noise (pose.depth_sigma_per_m2 r^2 = 8 cm) is more than
+    the band test allows of the inlier distance there (0.4 x 0.17 m): the wall is a line
+    only when the test allows for that noise. Near the camera the noise is far below that
+    allowance: blobs 2 m away give what they gave without it."""
+    from psmscene.config import PoseConfig
+
+    sigma_per_m2 = PoseConfig().depth_sigma_per_m2
+    rng = np.random.default_rng(21)
+    r = 6.5
+    pts, w = cells(wall((r, -1.5), (r, 1.5), rng, noise=sigma_per_m2 * r * r))
+    strict = fit(pts, w, PARAMS, origin=np.zeros(2))
+    assert strict.segments == []  # the band test alone drops it (the far-wall failure)
+    noisy = jl_params(noise_per_m2=sigma_per_m2)
+    result = fit(pts, w, noisy, origin=np.zeros(2))
+    assert len(result.segments) == 1
+    assert matches(result.segments[0], (r, -1.5), (r, 1.5), tol_d=0.03)
+    for radius in (0.15, 0.3, 0.5):
+        ang = rng.uniform(0, 2 * math.pi, 20000)
+        rad = radius * np.sqrt(rng.random(20000))
+        pts, w = cells(np.stack([2 + rad * np.cos(ang), rad * np.sin(ang)], axis=1))
+        with_noise = fit(pts, w, noisy, origin=np.zeros(2))
+        without = fit(pts, w, PARAMS, origin=np.zeros(2))
+        key = [(g.alpha, g.d, g.weight) for g in with_noise.segments]
+        assert key == [(g.alpha, g.d, g.weight) for g in without.segments]
+        assert np.array_equal(with_noise.labels, without.labels)
+
+
 def test_shorter_than_min_length_is_dropped() -> None:
     rng = np.random.default_rng(13)
     short = 0.75 * FeatureConfig().min_segment_length

@@ -279,6 +279,12 @@ class FeatureConfig:
     line_inlier_follows_noise: bool = param(
         True, "", "the per-m^2 inlier term x measured depth noise / line_noise_reference, if > 1"
     )
+    line_band_allows_noise: bool = param(
+        True,
+        "",
+        "the band test keeps a line whose cells scatter by no more than the depth noise "
+        "pose.depth_sigma_per_m2 r^2 (x the measured noise): a far wall, not a blob",
+    )
     line_noise_reference: float = param(
         1.0, "", "the measured depth noise (x the model) that line_inlier_distance_per_m2 is for"
     )

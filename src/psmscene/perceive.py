@@ -192,6 +192,7 @@ class Perception:
             self.cfg.features,
             self.rng,
             depth_noise=self.line_noise.level,
+            depth_sigma_per_m2=self.cfg.pose.depth_sigma_per_m2,
         )
 
     def measure_line_noise(self, located: Located) -> None:

@@ -37,7 +37,10 @@
    on the map, as in J-linkage) of the line and within the segment's extent plus one
    cell (for a sensor noisier than the config's depth model by a factor k > 1, measured by
    :mod:`psmscene.noise`, the per-m^2 term is k times larger, in J-linkage too: its
-   band-from-a-blob RMS test would otherwise drop a far wall's noisy strip); a pixel near
+   band-from-a-blob RMS test would otherwise drop a far wall's noisy strip; with
+   ``line_band_allows_noise`` that test also keeps a line whose cells scatter by no more
+   than the depth noise ``pose.depth_sigma_per_m2 r^2`` times k, which beyond about 4.8 m is
+   more than it allows of the inlier distance); a pixel near
    two segments (a corner) goes to the nearer line. Each feature's line is refitted (total
    least squares) on its pixels' map points; its endpoints are the extreme projections of
    those points. Features with fewer than ``min_line_inliers``
@@ -1042,6 +1045,7 @@ def _vertical_planes(
     feature: np.ndarray,
     timer: _Timer,
     noise_scale: float = 1.0,
+    depth_sigma_per_m2: float = 0.0,
 ) -> tuple[list[VerticalPlaneFeature], np.ndarray]:
     """Module doc 3: vertical-plane features of the pool; paints VERTICAL (paper II-D)."""
     pidx, world, z = pool
@@ -1050,6 +1054,9 @@ def _vertical_planes(
     if noise_scale > 1.0:
         per_m2 = params.inlier_distance_per_m2 * noise_scale
         params = dataclasses.replace(params, inlier_distance_per_m2=per_m2)
+    if fc.line_band_allows_noise and depth_sigma_per_m2 > 0:
+        noise = noise_scale * depth_sigma_per_m2
+        params = dataclasses.replace(params, noise_per_m2=noise)
     vertical: list[VerticalPlaneFeature] = []
     seg_of = np.full(pidx.size, -1, dtype=np.int64)
     if not pidx.size:
@@ -1126,6 +1133,7 @@ def extract_features(
     line_fit: LineFitter | None = None,
     timings: dict[str, float] | None = None,
     depth_noise: float = 1.0,
+    depth_sigma_per_m2: float = 0.0,
 ) -> FrameFeatures:
     """Vertical-plane and point-set features of one frame, and each pixel's kind (II-D).
 
@@ -1149,6 +1157,10 @@ def extract_features(
             ``line_noise_reference`` (and with ``line_inlier_follows_noise``) the
             range-dependent part of the line inlier distance grows by the ratio (module
             doc 3).
+        depth_sigma_per_m2: the quadratic term of the sensor's depth-noise model
+            (PoseConfig.depth_sigma_per_m2); with ``line_band_allows_noise`` a line whose
+            cells scatter by no more than that noise (times ``depth_noise``) passes the
+            band test (module doc 3).
 
     Returns:
         :class:`~psmscene.frames.FrameFeatures`, finished: every valid pixel has exactly
@@ -1181,7 +1193,7 @@ def extract_features(
             scale = depth_noise / max(fc.line_noise_reference, 1e-6)
         vertical, seg_of = _vertical_planes(
             pts32, valid_c, pool, world_from_camera, view, fc, rng, line_fit, kind, feature, timer,
-            scale,
+            scale, depth_sigma_per_m2,
         )  # fmt: skip
         _mark_seen_over(vertical, feature.reshape(h, w), pts32, valid_c, world_from_camera, fc)
         psets, noise = _point_sets(pts32, pool, seg_of, stride, fc, kind, feature, timer)

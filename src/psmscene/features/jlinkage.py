@@ -51,7 +51,10 @@ with the additions marked (+), each of which can be switched off:
    ``min_segment_length``, with fewer than ``min_line_inliers`` points, less weight than
    ``min_line_weight``, or (+) when it looks like a band cut out of a 2-D clutter blob
    rather than a vertical plane: its weighted RMS residual is above ``max_rms_ratio``
-   times the RMS inlier distance (a plane's cells lie much tighter than the inlier band),
+   times the RMS inlier distance (a plane's cells lie much tighter than the inlier band)
+   and, with ``noise_per_m2`` (the sensor's depth noise ``noise_per_m2 r^2``), above the
+   RMS of that noise over its points (far from the camera a wall's cells scatter by the
+   noise, more than the ratio allows of the inlier distance there),
    or the lighter of the two bands of width ``flank_width`` just outside its inlier band
    (along its extent) holds more than ``max_flank_ratio`` times its weight (a wall or a
    box face has free space on the side the camera sees it from).
@@ -156,6 +159,7 @@ class JLinkageParams:
     merge_rms_ratio: float  # step 4: merge while union RMS <= ratio * inlier d. (0 off)
     merge_min_points: int  # step 4: clusters with fewer points take no part
     reassign: bool  # step 6: heaviest-first reassignment and refit
+    noise_per_m2: float = 0.0  # m/m^2: depth noise sigma = this x r^2 a segment may scatter by
 
     def __post_init__(self) -> None:
         checks = segment_checks(self) | {
@@ -1194,11 +1198,14 @@ def split_segments(
     alpha: np.ndarray,
     d: np.ndarray,
     rules: SegmentRules,
+    noise: np.ndarray | None = None,
 ) -> LineFit:
     """Step 7 of the module doc: split each line's points at gaps, refit, filter, label.
 
     ``labels`` (N,) assigns points to the lines (alpha, d) (or -1); ``rules`` gives the
-    gap, count, weight, length, RMS and flank thresholds (paper II-D).
+    gap, count, weight, length, RMS and flank thresholds (paper II-D). With ``noise``
+    (N,), the depth-noise sigma at each point, the RMS test keeps a segment that scatters
+    by no more than that noise (weighted RMS over its points), whatever its inlier distance.
     """
     n = pts.shape[0]
     runs = _gap_runs(pts, w, labels, alpha, rules.max_segment_gap, rules.end_trim_ratio)
@@ -1221,7 +1228,15 @@ def split_segments(
     max_rms_ratio = rules.max_rms_ratio
     if math.isfinite(max_rms_ratio):
         thr2 = np.bincount(seg_of, w[members] * thr[members] ** 2, minlength=n_seg)
-        keep &= s_rms**2 <= max_rms_ratio**2 * thr2 / np.where(s_weight > 0, s_weight, 1.0)
+        sw = np.where(s_weight > 0, s_weight, 1.0)
+        band = s_rms**2 <= max_rms_ratio**2 * thr2 / sw
+        if noise is not None:
+            # a far wall scatters by the sensor's noise, more than the ratio allows of its
+            # inlier distance there (at 6.5 m 8 cm against 0.4 x 0.17 m); near the camera
+            # the noise is far below that allowance, and the test is the ratio's alone
+            noise2 = np.bincount(seg_of, w[members] * noise[members] ** 2, minlength=n_seg)
+            band |= s_rms**2 <= noise2 / sw
+        keep &= band
     if rules.flank_width > 0 and np.any(keep):
         ks = np.flatnonzero(keep)
         flank = _flanks(pts, w, thr, s_alpha[ks], s_d[ks], tmin[ks], tmax[ks], rules.flank_width)
@@ -1315,7 +1330,11 @@ def fit_line_segments(
     if params.reassign:
         labels = _reassign(pts, w, thr, labels, alpha, d, params.max_segment_gap)
         alpha, d, _, _, _ = fit_lines(pts, w, labels, n_lines)
-    return split_segments(pts, w, thr, labels, alpha, d, params)
+    noise = None
+    if params.noise_per_m2 > 0 and origin is not None:
+        o = np.asarray(origin, dtype=np.float64).reshape(2)
+        noise = params.noise_per_m2 * np.sum((pts - o) ** 2, axis=1)
+    return split_segments(pts, w, thr, labels, alpha, d, params, noise)
 
 
 def _merge_clusters(
