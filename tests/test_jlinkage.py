@@ -301,6 +301,8 @@ def test_bad_input_raises_value_error() -> None:
         fit(np.full((5, 2), np.nan))
     with pytest.raises(ValueError, match="inlier_distance"):
         jl_params(inlier_distance=0.0)
+    with pytest.raises(ValueError, match="noise_per_m2"):
+        jl_params(noise_per_m2=-0.001)
 
 
 def test_params_from_config() -> None:

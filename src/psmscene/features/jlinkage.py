@@ -167,6 +167,7 @@ class JLinkageParams:
             "link_radius": self.link_radius > 0,
             "merge_rms_ratio": self.merge_rms_ratio >= 0,
             "merge_min_points": self.merge_min_points >= 2,
+            "noise_per_m2": self.noise_per_m2 >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
