@@ -481,6 +481,63 @@ def same_frames(
         r["ref_scene"] = float(np.mean([s for _, s in ref]))
 
 
+def delivered_truth_bound(src: Source, plan: Plan, stems: list[str]) -> tuple[float, float]:
+    """Plane and Scene Accuracy on the scored frames ``stems`` of ``plan`` of a method that
+    labels the images it is given perfectly and nothing else: where neither the colour nor
+    the depth image of a frame shows the view it is scored by (``frozen_true``), the truth of
+    the view shown scored against that truth; 1 elsewhere. A method that predicts its pose
+    through a stalled stream could do better; one that labels what it sees cannot."""
+    from psmscene.evaluation.scores import frame_accuracy
+
+    by_stem = {o.stem: o for o in plan}
+    plane, scene = [], []
+    for stem in stems:
+        o = by_stem[stem]
+        if o.depth == o.gt or o.rgb == o.gt:
+            plane.append(1.0)
+            scene.append(1.0)
+            continue
+        for kind, acc in (("plane", plane), ("scene", scene)):
+            shown, scored = (
+                cv2.imread(str(src.path / "gt" / kind / f"{src.stamps[i]:.6f}.png"),
+                           cv2.IMREAD_UNCHANGED)
+                for i in (o.depth, o.gt)
+            )  # fmt: skip
+            s = frame_accuracy(shown, scored)
+            acc.append(s.correct / s.scored if s.scored else 1.0)
+    return float(np.mean(plane)), float(np.mean(scene))
+
+
+def add_bounds(rows: list[dict[str, Any]], frames: int) -> None:
+    """Add to each row ``bound_plane`` / ``bound_scene`` (:func:`delivered_truth_bound`)."""
+    for r in rows:
+        if r["crashed"]:
+            continue
+        src = read_source(scene_path(r["scene"], frames))
+        seed = sum(map(ord, f"{r['scene']}/{r['fault']}"))
+        plan = fault_plan(r["fault"], len(src.stamps), src.stamps, np.random.default_rng(seed))
+        bp, bs = delivered_truth_bound(src, plan, [f["stem"] for f in r["per_frame"]])
+        r["bound_plane"], r["bound_scene"] = bp, bs
+
+
+def bound_table(rows: list[dict[str, Any]], faults: list[str]) -> str:
+    """Per fault whose frames are scored by a view no input shows: the change against a
+    perfect clean run of a method that labels the images it is given perfectly (pooled over
+    the scored frames of all scenes)."""
+    lines = [f"{'fault':<12} {'dPlane':>7} {'dScene':>7}   (perfect labels of the images "
+             "given, scored as the fault scores)"]  # fmt: skip
+    for f in faults:
+        rs = [r for r in rows if r["fault"] == f and "bound_plane" in r]
+        n = sum(len(r["per_frame"]) for r in rs)
+        if not n:
+            continue
+        bp = sum(r["bound_plane"] * len(r["per_frame"]) for r in rs) / n
+        bs = sum(r["bound_scene"] * len(r["per_frame"]) for r in rs) / n
+        if bp < 1.0 or bs < 1.0:
+            lines.append(f"{f:<12} {100 * (bp - 1):+7.2f} {100 * (bs - 1):+7.2f}")
+    return "\n".join(lines)
+
+
 def same_frames_table(rows: list[dict[str, Any]], faults: list[str]) -> str:
     """Per fault: the change against the clean run on the same source frames (pooled over
     the scored frames of all scenes, each frame weighed alike)."""
@@ -524,6 +581,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.same_frames:
         clean = {s: _clean_every_frame(s, args.frames, args.out) for s in scenes}
         same_frames(rows, args.frames, clean)
+    add_bounds(rows, args.frames)
     (args.out / "faults.json").write_text(json.dumps(rows, indent=1) + "\n")
     text = table(rows, faults, scenes)
     if args.per_scene:
@@ -532,6 +590,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.same_frames:
         text += "\n\n" + same_frames_table(rows, faults)
+    text += "\n\n" + bound_table(rows, faults)
     (args.out / "faults.txt").write_text(text + "\n")
     print(text)
     for r in rows:

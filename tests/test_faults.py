@@ -85,3 +85,25 @@ def test_image_perturbations() -> None:
     noisy = faults.depth_noise(raw, 50.0, rng)
     assert (noisy[0] == 0).all() and (noisy[1:] > 0).all()
     assert 40 < (noisy[1:].astype(float) - raw[1:]).std() < 60
+
+
+def test_perfect_labels_of_a_frozen_frame_miss_the_view_it_does_not_show(tmp_path: Path) -> None:
+    import cv2
+
+    stamps = [0.0, 1 / RATE, 2 / RATE]
+    for kind in ("plane", "scene"):
+        (tmp_path / "gt" / kind).mkdir(parents=True)
+        for i, t in enumerate(stamps):
+            img = np.ones((4, 4), np.uint8)  # all ground
+            img[:, : i + 1] = 2  # clutter in the first i + 1 columns
+            cv2.imwrite(str(tmp_path / "gt" / kind / f"{t:.6f}.png"), img)
+    src = faults.Source(tmp_path, stamps, [], [], 1000.0)
+    plan = faults.freeze(faults.clean_plan(stamps), 0, 3, true_truth=True)
+    stems = [o.stem for o in plan]
+    # frame 0 is shown throughout: frame 1 differs in one column of four, frame 2 in two
+    plane, scene = faults.delivered_truth_bound(src, plan, stems)
+    assert math.isclose(plane, (1 + 0.75 + 0.5) / 3) and math.isclose(scene, plane)
+    clean = faults.clean_plan(stamps)
+    assert faults.delivered_truth_bound(src, clean, stems) == (1.0, 1.0)
+    late = faults.out_of_step(clean)[:-1]  # the colour image still shows the scored view
+    assert faults.delivered_truth_bound(src, late, [o.stem for o in late]) == (1.0, 1.0)
