@@ -194,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--range", choices=("development", "validation"), default="validation")
     ap.add_argument("--per-family", type=int, default=10, metavar="N")
+    ap.add_argument("--skip", type=int, default=0, metavar="K",
+                    help="start at the range's K-th seed of each family (fresh development "
+                    "scenes, not yet looked at)")  # fmt: skip
     ap.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
     ap.add_argument("--frames", type=int, default=60, metavar="N")
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
@@ -217,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     root: Path = args.out.resolve()
     root.mkdir(parents=True, exist_ok=True)
     scenes = [Scene(f, seeds[k], args.frames, root)
-              for f in args.families for k in range(args.per_family)]  # fmt: skip
+              for f in args.families for k in range(args.skip, args.skip + args.per_family)]  # fmt: skip
     t0 = time.perf_counter()
     rows = run_suite(scenes, methods, args.engine, max(args.jobs, 1), extra)
     md, table = summarise(rows, methods)
