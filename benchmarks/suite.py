@@ -20,9 +20,13 @@ pool by default, ``--engine ray`` for Ray; complete runs are reused):
 
 The table (``OUT/suite.md`` and ``OUT/suite.json``) gives per family and overall the mean,
 5th percentile and worst Plane / Scene Accuracy over scenes (CONTRACT.md section 3) and the
-**wall-loss rate**: over the scored frames where a true wall covers at least 10 % of the
-image and has been in view in at least 10 frames so far, the share where under 90 % of its
-pixels are labelled as a wall (any wall id) in labels/plane.
+**wall-loss rate**: over the scored frames where the camera sees a true wall over at least
+10 % of the image (its own pixels, in gt/scene) and has seen it in at least 10 frames so
+far, the share where under 90 % of its pixels in gt/plane are labelled as a wall (any wall
+id) in labels/plane. The last column counts a wall in view by its gt/plane pixels instead
+(the first version of the measure): there a wall beyond the sensor's range owns the pixels
+of the clutter before it, and is "in view" though the camera never sees it
+(``psmscene.evaluation.wallloss``).
 """
 
 from __future__ import annotations
@@ -107,8 +111,10 @@ def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
     out = scene.out(method)
     m = json.loads((out / "metrics.json").read_text())
     lost, eligible = wall_loss(walls_in_view(scene.seq, out))
+    lost_p, eligible_p = wall_loss(walls_in_view(scene.seq, out, in_view="plane"))
     return {**row, "plane": m["plane_accuracy"], "scene": m["scene_accuracy"],
             "clutterness": m.get("clutterness"), "lost": lost, "eligible": eligible,
+            "lost_plane_px": lost_p, "eligible_plane_px": eligible_p,
             "seconds": seconds}  # fmt: skip
 
 
@@ -154,8 +160,8 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
     table: dict[str, Any] = {}
     lines = [
         "| family | method | scenes | Plane mean | p5 | worst | Scene mean | p5 | worst "
-        "| wall loss |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| wall loss | (by gt/plane) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for family in (*FAMILIES, "all"):
         for method in methods:
@@ -167,12 +173,17 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
             lost = sum(r["lost"] for r in sel)
             eligible = sum(r["eligible"] for r in sel)
             loss = lost / eligible if eligible else 0.0
+            lost_p = sum(r.get("lost_plane_px", 0) for r in sel)
+            eligible_p = sum(r.get("eligible_plane_px", 0) for r in sel)
+            loss_p = lost_p / eligible_p if eligible_p else 0.0
             table[f"{family}/{method}"] = {"scenes": len(sel), "plane": p, "scene": s,
-                                           "wall_loss": loss, "wall_frames": eligible}  # fmt: skip
+                                           "wall_loss": loss, "wall_frames": eligible,
+                                           "wall_loss_plane_px": loss_p,
+                                           "wall_frames_plane_px": eligible_p}  # fmt: skip
             lines.append(
                 f"| {family} | {method} | {len(sel)} | {100 * p[0]:.2f} | {100 * p[1]:.2f} | "
                 f"{100 * p[2]:.2f} | {100 * s[0]:.2f} | {100 * s[1]:.2f} | {100 * s[2]:.2f} | "
-                f"{100 * loss:.1f} % of {eligible} |"
+                f"{100 * loss:.1f} % of {eligible} | {100 * loss_p:.1f} % of {eligible_p} |"
             )
     errors = [r for r in rows if "error" in r]
     for r in errors:
@@ -219,8 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     seeds = DEVELOPMENT if args.range == "development" else VALIDATION
     root: Path = args.out.resolve()
     root.mkdir(parents=True, exist_ok=True)
-    scenes = [Scene(f, seeds[k], args.frames, root)
-              for f in args.families for k in range(args.skip, args.skip + args.per_family)]  # fmt: skip
+    first = range(args.skip, args.skip + args.per_family)
+    scenes = [Scene(f, seeds[k], args.frames, root) for f in args.families for k in first]
     t0 = time.perf_counter()
     rows = run_suite(scenes, methods, args.engine, max(args.jobs, 1), extra)
     md, table = summarise(rows, methods)

@@ -1,9 +1,16 @@
 """Wall loss: true walls in view that the labels do not show as walls (issue 10).
 
-Over the labelled frames of a run, a true wall (ground-truth id >= 100 in ``gt/plane``) is
-*eligible* in a frame when it covers at least ``min_share`` of the image and has been in view
-in at least ``min_frames`` frames so far; it is *lost* there when fewer than ``labelled`` of
-its pixels carry a wall label (any id >= 100) in ``labels/plane``. Scoring only: reads gt.
+Over the labelled frames of a run, a true wall (ground-truth id >= 100) is *eligible* in a
+frame when the camera sees at least ``min_share`` of the image of it and has seen it in at
+least ``min_frames`` frames so far; it is *lost* there when fewer than ``labelled`` of its
+pixels in ``gt/plane`` carry a wall label (any id >= 100) in ``labels/plane``.
+
+"Sees" counts the wall's own surface, its pixels in ``gt/scene`` (``in_view="visible"``,
+the default): in ``gt/plane`` a wall also owns the pixels of the clutter standing in front
+of it, even where the wall itself lies beyond the sensor's range and no pixel of it has
+depth. Such a wall is known to the renderer, never to the camera (development halls: a
+far wall seen only "behind" a pillar). ``in_view="plane"`` counts ``gt/plane`` pixels
+instead, as the first version of this measure did. Scoring only: reads gt.
 """
 
 from __future__ import annotations
@@ -26,9 +33,10 @@ class WallInView:
     frame: int  # index in rgb.txt
     stem: str
     wall: int  # ground-truth wall id
-    pixels: int  # its pixels in the image
+    pixels: int  # its pixels in gt/plane (its own and those of clutter before it)
     walled: int  # of which labelled as a wall
     eligible: bool  # large enough and seen long enough (see the module docstring)
+    visible: int = 0  # its own pixels, in gt/scene
 
     @property
     def share(self) -> float:
@@ -51,24 +59,34 @@ def walls_in_view(
     label_every: int = 10,
     min_share: float = WALL_SHARE,
     min_frames: int = WALL_FRAMES,
+    in_view: str = "visible",
 ) -> list[WallInView]:
-    """Every (labelled frame, true wall in view) of a run of ``seq`` written to ``out``."""
+    """Every (labelled frame, true wall in ``gt/plane``) of a run of ``seq`` written to
+    ``out``; ``in_view`` ("visible" or "plane") says which pixels make a wall in view (the
+    module docstring)."""
+    if in_view not in ("visible", "plane"):
+        raise ValueError(f"in_view must be 'visible' or 'plane', not {in_view!r}")
     seq, out = Path(seq), Path(out)
     seen: dict[int, int] = {}
     rows: list[WallInView] = []
     for i, stem in enumerate(_stems(seq)):
         gt = cv2.imread(str(seq / "gt" / "plane" / f"{stem}.png"), cv2.IMREAD_UNCHANGED)
         ids, counts = np.unique(gt[gt >= 100], return_counts=True)
-        for k in ids:
+        scene = cv2.imread(str(seq / "gt" / "scene" / f"{stem}.png"), cv2.IMREAD_UNCHANGED)
+        vis_ids, vis_counts = np.unique(scene[scene >= 100], return_counts=True)
+        visible = dict(zip(vis_ids.tolist(), vis_counts.tolist(), strict=True))
+        for k in vis_ids if in_view == "visible" else ids:
             seen[int(k)] = seen.get(int(k), 0) + 1
         if i % label_every:
             continue
         path = out / "labels" / "plane" / f"{stem}.png"
         pred = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
-        for k, n in zip(ids, counts, strict=True):
+        for k, n in zip(ids.tolist(), counts.tolist(), strict=True):
             walled = 0 if pred is None else int(np.count_nonzero(pred[gt == k] >= 100))
-            ok = bool(n >= min_share * gt.size and seen[int(k)] >= min_frames)
-            rows.append(WallInView(i, stem, int(k), int(n), walled, ok))
+            v = visible.get(k, 0)
+            size = v if in_view == "visible" else n
+            ok = bool(size >= min_share * gt.size and seen.get(k, 0) >= min_frames)
+            rows.append(WallInView(i, stem, k, n, walled, ok, v))
     return rows
 
 
