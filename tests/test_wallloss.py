@@ -56,3 +56,13 @@ def test_a_visible_wall_labelled_clutter_is_lost(tmp_path: Path) -> None:
     assert wall_loss(rows) == (2, 2)
     with pytest.raises(ValueError):
         walls_in_view(seq, out, in_view="scene")
+
+
+def test_a_missing_truth_image_is_named(tmp_path: Path) -> None:
+    plane = np.ones((H, W), np.uint8)
+    seq, out = _sequence(tmp_path, 3, plane, plane, plane)
+    gone = sorted((seq / "gt" / "scene").iterdir())[1]
+    gone.unlink()
+    with pytest.raises(FileNotFoundError, match=gone.name):
+        walls_in_view(seq, out)
+    assert len(walls_in_view(seq, out, in_view="plane")) == 0  # gt/plane is all it needs

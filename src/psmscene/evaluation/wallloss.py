@@ -53,6 +53,15 @@ def _stems(seq: Path) -> list[str]:
             for ln in lines if ln.strip() and not ln.startswith("#")]  # fmt: skip
 
 
+def _truth(path: Path) -> np.ndarray:
+    """A ground-truth label image; a missing or unreadable one is a FileNotFoundError
+    naming it."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
+    if img is None:
+        raise FileNotFoundError(f"{path}: missing or unreadable ground-truth label image")
+    return img
+
+
 def walls_in_view(
     seq: str | Path,
     out: str | Path,
@@ -70,12 +79,14 @@ def walls_in_view(
     seen: dict[int, int] = {}
     rows: list[WallInView] = []
     for i, stem in enumerate(_stems(seq)):
-        gt = cv2.imread(str(seq / "gt" / "plane" / f"{stem}.png"), cv2.IMREAD_UNCHANGED)
+        gt = _truth(seq / "gt" / "plane" / f"{stem}.png")
         ids, counts = np.unique(gt[gt >= 100], return_counts=True)
-        scene = cv2.imread(str(seq / "gt" / "scene" / f"{stem}.png"), cv2.IMREAD_UNCHANGED)
-        vis_ids, vis_counts = np.unique(scene[scene >= 100], return_counts=True)
-        visible = dict(zip(vis_ids.tolist(), vis_counts.tolist(), strict=True))
-        for k in vis_ids if in_view == "visible" else ids:
+        visible: dict[int, int] = {}
+        if in_view == "visible":
+            scene = _truth(seq / "gt" / "scene" / f"{stem}.png")
+            vis_ids, vis_counts = np.unique(scene[scene >= 100], return_counts=True)
+            visible = dict(zip(vis_ids.tolist(), vis_counts.tolist(), strict=True))
+        for k in visible if in_view == "visible" else ids.tolist():
             seen[int(k)] = seen.get(int(k), 0) + 1
         if i % label_every:
             continue
