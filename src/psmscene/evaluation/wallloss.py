@@ -36,7 +36,7 @@ class WallInView:
     pixels: int  # its pixels in gt/plane (its own and those of clutter before it)
     walled: int  # of which labelled as a wall
     eligible: bool  # large enough and seen long enough (see the module docstring)
-    visible: int = 0  # its own pixels, in gt/scene
+    visible: int = 0  # its own pixels, in gt/scene (0 with in_view="plane": not read)
 
     @property
     def share(self) -> float:

@@ -1332,9 +1332,8 @@ def fit_line_segments(
         labels = _reassign(pts, w, thr, labels, alpha, d, params.max_segment_gap)
         alpha, d, _, _, _ = fit_lines(pts, w, labels, n_lines)
     noise = None
-    if params.noise_per_m2 > 0 and origin is not None:
-        o = np.asarray(origin, dtype=np.float64).reshape(2)
-        noise = params.noise_per_m2 * np.sum((pts - o) ** 2, axis=1)
+    if params.noise_per_m2 > 0 and origin is not None:  # sigma = noise_per_m2 r^2
+        noise = point_thresholds(pts, 0.0, params.noise_per_m2, origin)
     return split_segments(pts, w, thr, labels, alpha, d, params, noise)
 
 
