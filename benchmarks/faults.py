@@ -356,13 +356,19 @@ def scene_path(spec: str, frames: int) -> Path:
     return cached_scene(spec, 0, frames)
 
 
+def planned(spec: str, fault: str, frames: int) -> tuple[Source, Plan, int]:
+    """The clean source of scene ``spec``, the plan of ``fault`` on it and the seed of both
+    (the same for the copy written, the same-frames reference and the bound)."""
+    src = read_source(scene_path(spec, frames))
+    seed = sum(map(ord, f"{spec}/{fault}"))
+    return src, fault_plan(fault, len(src.stamps), src.stamps, np.random.default_rng(seed)), seed
+
+
 def _prepare(job: tuple[str, str, int, Path]) -> str:
     """Write the perturbed copy of one (scene, fault); '' or the error (never raises)."""
     spec, fault, frames, root = job
     try:
-        src = read_source(scene_path(spec, frames))
-        seed = sum(map(ord, f"{spec}/{fault}"))
-        plan = fault_plan(fault, len(src.stamps), src.stamps, np.random.default_rng(seed))
+        src, plan, seed = planned(spec, fault, frames)
         write_plan(src, plan, root / "seq" / spec.replace(":", "-") / fault, seed)
     except Exception:  # a crash is a result of the sweep
         return traceback.format_exc(limit=3)
@@ -472,9 +478,7 @@ def same_frames(
     for r in rows:
         if r["crashed"] or r["scene"] not in clean:
             continue
-        src = read_source(scene_path(r["scene"], frames))
-        seed = sum(map(ord, f"{r['scene']}/{r['fault']}"))
-        plan = fault_plan(r["fault"], len(src.stamps), src.stamps, np.random.default_rng(seed))
+        _, plan, _ = planned(r["scene"], r["fault"], frames)
         gt_of = {o.stem: o.gt for o in plan}
         ref = [clean[r["scene"]][gt_of[f["stem"]]] for f in r["per_frame"]]
         r["ref_plane"] = float(np.mean([p for p, _ in ref]))
@@ -513,9 +517,7 @@ def add_bounds(rows: list[dict[str, Any]], frames: int) -> None:
     for r in rows:
         if r["crashed"]:
             continue
-        src = read_source(scene_path(r["scene"], frames))
-        seed = sum(map(ord, f"{r['scene']}/{r['fault']}"))
-        plan = fault_plan(r["fault"], len(src.stamps), src.stamps, np.random.default_rng(seed))
+        src, plan, _ = planned(r["scene"], r["fault"], frames)
         bp, bs = delivered_truth_bound(src, plan, [f["stem"] for f in r["per_frame"]])
         r["bound_plane"], r["bound_scene"] = bp, bs
 
