@@ -13,6 +13,9 @@ for a frozen frame, the truth of the frame whose images it repeats (``frozen_tru
 the frame where the camera really was, which no input shows).
 The table gives Plane and Scene Accuracy over all scored frames of all scenes, the change
 against the clean run, and whether any run crashed (an exception or a non-zero exit code).
+The last row, ``reseed``, changes no input: it is the clean copy run with another seed of
+J-linkage's sampler, so its change is what another random draw alone does, the noise
+floor of the other rows.
 
 The perturbations are small pure functions on frame plans and images (tested in
 ``tests/test_faults.py``); a :class:`Plan` lists the output frames, each naming the source
@@ -190,7 +193,7 @@ def fault_plan(name: str, n: int, stamps: list[float], rng: np.random.Generator)
     """The plan of fault ``name`` on a clean sequence of ``n`` frames at ``stamps``."""
     plan = clean_plan(stamps)
     freeze_len = round(FREEZE_SECONDS * RATE)
-    if name == "clean":
+    if name in ("clean", "reseed"):
         return plan
     if name.startswith("drop"):
         return drop_random(plan, int(name[4:]) / 100, rng)
@@ -236,7 +239,15 @@ FAULTS = (
     "out_of_step",
     "stop",
     "depth_noise",
+    "reseed",
 )
+
+#: faults that are a configuration of the run, not a change of its input: ``reseed`` is the
+#: clean copy run with another seed of J-linkage's sampler, the change that another random
+#: draw alone makes (the noise floor of every row's change against the clean run)
+FAULT_CONFIG: dict[str, tuple[tuple[str, Any], ...]] = {
+    "reseed": (("features.jlinkage_seed", 1),),
+}
 
 RGB_OPS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "dark": lambda im: exposure(im, 0.4),
@@ -381,7 +392,8 @@ def _rows(jobs: list[tuple[str, str, int, Path]], engine: str, n_jobs: int) -> l
     from psmscene.batch import Pair, run_batch, run_tasks
 
     prepared = run_tasks(_prepare, jobs, engine, n_jobs)
-    pairs = [Pair(root / "seq" / s.replace(":", "-") / f, root / "out" / s.replace(":", "-") / f)
+    pairs = [Pair(root / "seq" / s.replace(":", "-") / f, root / "out" / s.replace(":", "-") / f,
+                  FAULT_CONFIG.get(f, ()))
              for s, f, _, root in jobs]  # fmt: skip
     ready = [i for i, err in enumerate(prepared) if not err]
     results = dict(zip(ready, run_batch([pairs[i] for i in ready], engine, n_jobs, force=True),

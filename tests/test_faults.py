@@ -107,3 +107,14 @@ def test_perfect_labels_of_a_frozen_frame_miss_the_view_it_does_not_show(tmp_pat
     assert faults.delivered_truth_bound(src, clean, stems) == (1.0, 1.0)
     late = faults.out_of_step(clean)[:-1]  # the colour image still shows the scored view
     assert faults.delivered_truth_bound(src, late, [o.stem for o in late]) == (1.0, 1.0)
+
+
+def test_reseed_is_the_clean_input_run_with_another_sampler_seed() -> None:
+    from psmscene.batch import Pair
+    from psmscene.config import Config
+
+    rng = np.random.default_rng(0)
+    assert faults.fault_plan("reseed", 60, STAMPS, rng) == faults.clean_plan(STAMPS)
+    cfg = Pair(Path("seq"), Path("out"), faults.FAULT_CONFIG["reseed"]).config()
+    assert cfg.features.jlinkage_seed != Config().features.jlinkage_seed
+    assert set(faults.FAULT_CONFIG) <= set(faults.FAULTS)
