@@ -394,6 +394,55 @@ def test_a_corridor_wall_seen_before_the_recess_past_its_end_is_not_furniture() 
     assert stacked_walls(h.walls, cam, g) == [0]  # the rule off: the wall is furniture
 
 
+def _shelf_before_a_wall_end(
+    side_to_y: float, joined: bool = True
+) -> tuple[list[Wall], np.ndarray]:
+    """The built-in corner at frame 18: a shelf face y = -0.62 seen from x = 1.4 to 2.5
+    (its top out of view), past its end the wall y = -1.0 behind it seen from 2.65 to 3.6,
+    where it meets (a dihedral corner; with ``joined`` False, both seen to 3.5 only and not
+    joined) the wall x = 3.6, which runs from y = -1.0 to ``side_to_y``."""
+    I, O, D = EndpointType.INDEFINITE, EndpointType.OCCLUDING, EndpointType.DIHEDRAL
+    face = Wall.through(0, (1.4, -0.62), (2.5, -0.62), I, O)
+    if not joined:
+        wall = Wall.through(1, (2.65, -1.0), (3.5, -1.0), I, I)
+        end = Wall.through(2, (3.6, -0.9), (3.6, side_to_y), I, I)
+        return [face, wall, end], np.array([0.0, 0.0])
+    wall = Wall.through(1, (2.65, -1.0), (3.6, -1.0), I, D)
+    end = Wall.through(2, (3.6, -1.0), (3.6, side_to_y), D, I)
+    for w, other in ((wall, 2), (end, 1)):  # Wall.through may run the line either way
+        for e in (w.segments[0].start, w.segments[-1].end):
+            if e.type is D:
+                e.partner = other
+    return [face, wall, end], np.array([0.0, 0.0])
+
+
+def test_a_shelf_face_before_a_room_corner_is_furniture_not_a_wall_with_a_recess() -> None:
+    # seen longer than the wall behind it, and before it: recess_past_wall alone takes the
+    # wall for the back of a recess. But the wall meets, at its far end, the room's end
+    # wall, which goes on 3 m past the face's line into the room: no recess closes there.
+    walls, cam = _shelf_before_a_wall_end(3.0)
+    assert stacked_walls(walls, cam, G) == [0]
+    g = Config().hypotheses
+    g.recess_must_close = False
+    assert stacked_walls(walls, cam, g) == []
+    # a hypothesis that leaves the corner open (both walls end short of it, indefinite)
+    # holds the same furniture face (seed 5 of the built-in corner, frame 34)
+    walls, cam = _shelf_before_a_wall_end(3.0, joined=False)
+    assert stacked_walls(walls, cam, G) == [0]
+    assert stacked_walls(walls, cam, g) == []
+    # without the room's end wall nothing says the far wall is not a recess's back
+    assert stacked_walls(walls[:2], cam, G) == []
+
+
+def test_a_recess_closed_by_its_side_wall_is_still_a_recess() -> None:
+    # the same lines, but the far wall's end meets a side that comes back only to the near
+    # line (y = -0.62): the back of a recess past a corridor wall's end, not furniture
+    walls, cam = _shelf_before_a_wall_end(-0.62)
+    assert stacked_walls(walls, cam, G) == []
+    walls, cam = _shelf_before_a_wall_end(-0.62, joined=False)
+    assert stacked_walls(walls, cam, G) == []
+
+
 def test_a_shelf_seen_after_its_wall_is_furniture_though_longer_than_the_wall_seen() -> None:
     # corridor-1 of the development range: the wall y = -0.95 seen from 1.45 to 3.1, then a
     # 1.86 m shelf face y = -0.54 standing against it: the wall is seen before the face, so

@@ -590,6 +590,14 @@ class HypothesisConfig:
         "recess seen past its end, not furniture (a wardrobe is shorter than its wall, and "
         "the wall beside it is seen before it)",
     )
+    recess_must_close: bool = param(
+        True,
+        "",
+        "a recess seen past a wall's end (recess_past_wall) must close: not when its back "
+        "runs, at its far end, into a wall that goes on more than min_wall_separation past "
+        "the near wall's line into the room (the back is then the room's wall, the near "
+        "plane furniture in front of it)",
+    )
     furniture_candidates: bool = param(
         True,
         "",

@@ -444,6 +444,41 @@ def _recess_past(
     return longer and _gap_to(t_cam, *near_seen) < _gap_to(t_cam, *far_seen)
 
 
+def _far_end_meets_room_wall(
+    near: Wall, far: Wall, walls: Sequence[Wall], camera_xy: np.ndarray, reach: float
+) -> bool:
+    """Does the end of ``far`` away from ``near`` run into a wall of ``walls`` that goes on
+    more than ``reach`` past ``near``'s line into the room (to the camera's side)? A wall
+    crossing ``far``'s line within ``reach`` of that end, and seen within ``reach`` of the
+    crossing. The back of a recess ends at the recess's side, which goes no further than
+    the line of the wall the recess is cut into; a wall that goes on into the room makes the
+    far wall the room's own wall, and the near plane furniture standing in front of it.
+    (Whether or not the hypothesis joins the two at a corner.)"""
+    if not far.segments or not near.segments:
+        return False
+    far_ends = np.array(far.extent)
+    t_on_near = along_line(near.alpha, near.d, far.point(far_ends))
+    lo, hi = near.extent
+    t_end = float(far_ends[int(np.argmax(np.abs(t_on_near - 0.5 * (lo + hi))))])
+    side = math.copysign(1.0, float(signed_distance(near.alpha, near.d, camera_xy[None, :2])[0]))
+    for p in walls:
+        if p is near or p is far or not p.segments:
+            continue
+        if angle_difference(p.alpha, far.alpha) < math.pi / 4:
+            continue  # not across the far wall's line
+        x = intersect_lines(p.alpha, p.d, far.alpha, far.d)
+        if x is None or abs(float(along_line(far.alpha, far.d, x[None])[0]) - t_end) > reach:
+            continue
+        t_x = float(along_line(p.alpha, p.d, x[None])[0])
+        p_lo, p_hi = p.extent
+        if max(p_lo - t_x, t_x - p_hi, 0.0) > reach:
+            continue  # seen only far from the crossing
+        reached = signed_distance(near.alpha, near.d, p.point(np.array(p.extent))) * side
+        if float(np.max(reached)) > reach:
+            return True
+    return False
+
+
 def _floor_open_between(
     a: Wall, b: Wall, lo: float, hi: float, floor: FloorMap, fs: FreeSpaceConfig
 ) -> bool:
@@ -605,8 +640,13 @@ def stacked_walls(
         near_seen, far_seen = (b_seen, a_seen) if near is b else (a_seen, b_seen)
         if id(far) in observed and (near_seen[1] - near_seen[0] > far_seen[1] - far_seen[0]):
             continue  # a plane seen this frame, shorter than the wall: not proof enough
-        if g.recess_past_wall and _recess_past(
-            near_seen, far_seen, float(along_line(a.alpha, a.d, cam)[0])
+        if (
+            g.recess_past_wall
+            and _recess_past(near_seen, far_seen, float(along_line(a.alpha, a.d, cam)[0]))
+            and not (
+                g.recess_must_close
+                and _far_end_meets_room_wall(near, far, walls, cam[0], g.min_wall_separation)
+            )
         ):
             continue  # near-far, the near the longer: a wall with a recess beyond its end
         out.append(near.id)
