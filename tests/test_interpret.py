@@ -176,3 +176,24 @@ def test_the_pipelined_mode_takes_any_iterable_of_frames(
         if a.plane_labels is not None:
             assert np.array_equal(a.scene_labels, b.scene_labels)
     assert [w.id for w in interp.finish().model.walls] == [w.id for w in final.model.walls]
+
+
+@pytest.mark.slow
+def test_the_corner_shelf_face_is_not_a_wall_whatever_the_jlinkage_draws(tmp_path: Path) -> None:
+    """The built-in corner with J-linkage seed 5: the shelf's face, seen before the stretch
+    of wall behind it up to the room's corner, once made a hypothesis with a recess behind
+    it that won from frame 20 (Plane 0.95 there, 0.93 by frame 40). A recess must close
+    (hypotheses.recess_must_close); with the rule off the scene still shows the failure."""
+    seq = cached_scene("corner", seed=0, frames=30)
+
+    def plane_per_frame(rule: str) -> list[float]:
+        cfg = tmp_path / f"{rule}.toml"
+        cfg.write_text(f"[features]\njlinkage_seed = 5\n[hypotheses]\nrecess_must_close = {rule}\n")
+        out = tmp_path / rule
+        args = ["run", str(seq), "--out", str(out), "--quiet", "--no-overlays"]
+        assert main([*args, "--config", str(cfg)]) == 0
+        metrics = json.loads((out / "metrics.json").read_text())
+        return [f["plane_accuracy"] for f in metrics["per_frame"]]
+
+    assert min(plane_per_frame("true")) >= 0.99
+    assert min(plane_per_frame("false")) < 0.97
