@@ -469,9 +469,7 @@ def _far_end_meets_room_wall(
         x = intersect_lines(p.alpha, p.d, far.alpha, far.d)
         if x is None or abs(float(along_line(far.alpha, far.d, x[None])[0]) - t_end) > reach:
             continue
-        t_x = float(along_line(p.alpha, p.d, x[None])[0])
-        p_lo, p_hi = p.extent
-        if max(p_lo - t_x, t_x - p_hi, 0.0) > reach:
+        if _gap_to(float(along_line(p.alpha, p.d, x[None])[0]), *p.extent) > reach:
             continue  # seen only far from the crossing
         reached = signed_distance(near.alpha, near.d, p.point(np.array(p.extent))) * side
         if float(np.max(reached)) > reach:
