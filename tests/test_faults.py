@@ -1,12 +1,15 @@
-"""The fault sweep's perturbations (benchmarks/faults.py) do what their names say."""
+"""The fault sweep's perturbations (benchmarks/faults.py) do what their names say, and a
+fault it found stays mended."""
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
@@ -118,3 +121,33 @@ def test_reseed_is_the_clean_input_run_with_another_sampler_seed() -> None:
     cfg = Pair(Path("seq"), Path("out"), faults.FAULT_CONFIG["reseed"]).config()
     assert cfg.features.jlinkage_seed != Config().features.jlinkage_seed
     assert set(faults.FAULT_CONFIG) <= set(faults.FAULTS)
+
+
+@pytest.mark.slow
+def test_a_shelf_front_in_line_with_a_pillar_face_stays_furniture_when_frames_drop(
+    tmp_path: Path,
+) -> None:
+    """corridor:1 of the development range with 30 % of its frames dropped (the sweep's
+    drop30): a 1.87 m shelf front (its top seen) and, 3 m on along its line, a
+    floor-to-ceiling pillar's 0.5 m face, both 0.43 m in front of the right wall. J-linkage
+    joined them into one line, seen tall over the pillar only; the line counted as tall and
+    wide, so the shelf front was kept as a wall over the wall behind it (Scene 0.67 at the
+    last scored frame, 5.6 points below the clean run). The height must come from a plane
+    itself wider than a pillar (hypotheses.tall_by_width)."""
+    from psmscene.cli import main
+
+    src, plan, seed = faults.planned("corridor:1", "drop30", 60)
+    seq = tmp_path / "drop30"
+    faults.write_plan(src, plan, seq, seed)
+
+    def last_scene(rule: str) -> float:
+        cfg = tmp_path / f"{rule}.toml"
+        cfg.write_text(f"[hypotheses]\ntall_by_width = {rule}\n")
+        out = tmp_path / rule
+        args = ["run", str(seq), "--out", str(out), "--quiet", "--no-overlays"]
+        assert main([*args, "--config", str(cfg)]) == 0
+        metrics = json.loads((out / "metrics.json").read_text())
+        return metrics["per_frame"][-1]["scene_accuracy"]
+
+    assert last_scene("true") >= 0.93
+    assert last_scene("false") < 0.80

@@ -575,6 +575,13 @@ class HypothesisConfig:
         "min_bounded_wall_length long is never furniture in front of another wall (a pillar "
         "is as tall, but narrower)",
     )
+    tall_by_width: bool = param(
+        True,
+        "",
+        "the height evidence of tall_not_furniture and jog_sides counts only from a plane "
+        "itself at least min_bounded_wall_length wide: a pillar's face on the line of a "
+        "shelf's front is tall, the shelf wide, neither both",
+    )
     stacked_on_seen: bool = param(
         True,
         "",

@@ -81,6 +81,7 @@ class WallCandidate:
     members: list[int] = field(default_factory=list)  # indices into the frame's features
     support: float = 0.0  # total length of the members, metres
     tall: bool = False  # a member is seen taller than furniture (VerticalPlaneFeature.tall)
+    tall_width: float = 0.0  # m, the longest such member
 
     @property
     def centre(self) -> np.ndarray:
@@ -123,6 +124,7 @@ def wall_candidates(
             c.members.append(i)
             c.support += f.length
             c.tall = c.tall or f.tall
+            c.tall_width = max(c.tall_width, f.length if f.tall else 0.0)
             pts = np.stack(ends[k])
             wts = np.repeat([features[j].length for j in c.members], 2)
             c.alpha, c.d = _fit_line(pts, wts)
@@ -132,8 +134,11 @@ def wall_candidates(
         else:
             alpha, d = normalize_line(f.alpha, f.d)
             t = along_line(alpha, d, np.stack([f.start, f.end]))
+            width = f.length if f.tall else 0.0
             cands.append(
-                WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length, f.tall)
+                WallCandidate(
+                    alpha, d, float(t.min()), float(t.max()), [i], f.length, f.tall, width
+                )
             )
             ends.append([f.start, f.end])
     cands.sort(key=lambda c: -c.support)
@@ -207,7 +212,7 @@ def wall_from_candidate(
     if g.physical_priors and len(c.members) > 1:
         rays = rays_through_segment(profile, c.alpha, c.d, c.t0, c.t1, fs)
         segments = split_at_intervals(segment, violated_intervals(rays, fs), g)
-    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment], c.tall)
+    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment], c.tall, c.tall_width)
 
 
 def split_at_intervals(
@@ -332,8 +337,16 @@ def _joins_two_walls(w: Wall, others: list[Wall], g: HypothesisConfig) -> bool:
         return False
     lo, hi = b.extent
     offset = abs(float(signed_distance(a.alpha, a.d, b.point(0.5 * (lo + hi))[None])[0]))
+    return offset >= tol and _tall_and_wide(a, g) and _tall_and_wide(b, g)
+
+
+def _tall_and_wide(w: Wall, g: HypothesisConfig) -> bool:
+    """``w`` is seen taller than furniture and is wider than a pillar
+    (``min_bounded_wall_length``); with ``tall_by_width`` the plane seen tall must itself be
+    that wide, not only the line it lies on."""
     need = g.min_bounded_wall_length
-    return offset >= tol and a.tall and b.tall and _span(a) >= need and _span(b) >= need
+    wide = w.tall_width >= need if g.tall_by_width else True
+    return w.tall and wide and _span(w) >= need
 
 
 def is_short_and_bounded(
@@ -632,7 +645,7 @@ def stacked_walls(
             continue  # a stretch longer than furniture: a jog in the wall line, both walls
         if g.recess_not_stacked and _in_gap(near, far, g.stack_min_overlap):
             continue  # near-far-near: the far wall is the back of a recess in the near one
-        if g.tall_not_furniture and near.tall and _span(near) >= g.min_bounded_wall_length:
+        if g.tall_not_furniture and _tall_and_wide(near, g):
             continue  # seen taller than furniture, and wider than a pillar: architecture
         a_seen, b_seen = (lo_c, hi_c), (b_lo_c, b_hi_c)
         near_seen, far_seen = (b_seen, a_seen) if near is b else (a_seen, b_seen)

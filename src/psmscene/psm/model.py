@@ -88,6 +88,7 @@ class Wall:
     cov: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
     segments: list[WallSegment] = field(default_factory=list)
     tall: bool = False  # once seen taller than furniture (VerticalPlaneFeature.tall)
+    tall_width: float = 0.0  # m, the longest plane on its line seen taller than furniture
 
     @staticmethod
     def through(
@@ -175,7 +176,7 @@ class Wall:
     def copy(self) -> Wall:
         return Wall(
             self.id, self.alpha, self.d, self.cov.copy(), [s.copy() for s in self.segments],
-            self.tall,
+            self.tall, self.tall_width,
         )  # fmt: skip
 
 

@@ -211,6 +211,8 @@ def refine_hypothesis(
         for i in members:
             ekf_update_wall(w, features[i], g)
             w.tall = w.tall or features[i].tall
+            if features[i].tall:
+                w.tall_width = max(w.tall_width, features[i].length)
             updates += 1
         if members:
             h.update_dihedral_endpoints()
