@@ -296,6 +296,30 @@ def test_a_wall_found_behind_a_parents_wall_replaces_it_as_furniture_in_front() 
     assert combine(parent, simple[0], profile1, None, ids, 1, g, FS, VIS) is None
 
 
+def test_a_wall_cornered_with_furniture_goes_on_behind_it() -> None:
+    # corridor-68 of the development range: the wall y = 1.1 and, at x = 4.3, the 0.6 m side
+    # face of a wardrobe standing against it, taken at first for a jog (a corner). Once the
+    # face is known for furniture, the wall runs on behind the wardrobe, out of sight: its
+    # end there is indefinite (the next frame types it occluding if the camera sees past
+    # it), not occluding as if the wall were seen to end at the wardrobe
+    from psmscene.psm.generate import _drop_walls
+
+    I, O, D = EndpointType.INDEFINITE, EndpointType.OCCLUDING, EndpointType.DIHEDRAL
+    for g, kind in ((G, I), (Config().hypotheses, O)):
+        if kind is O:
+            g.furniture_corner_indefinite = False
+        wall = Wall.through(0, (1.9, 1.1), (4.3, 1.1), I, D)
+        side = Wall.through(2, (4.3, 1.1), (4.3, 0.5), D, I)
+        (corner,) = [e for s in wall.segments for e in (s.start, s.end) if e.type is D]
+        corner.partner = 2
+        (other,) = [e for s in side.segments for e in (s.start, s.end) if e.type is D]
+        other.partner = 0
+        h = PSMHypothesis(0, [wall, side], 0.0)
+        _drop_walls(h, {2}, g)
+        assert [w.id for w in h.walls] == [0] and corner.type is kind and corner.partner is None
+        assert abs(float(wall.point(corner.t)[0]) - 4.3) < 1e-9
+
+
 def test_collinear_pieces_either_side_of_a_seen_through_gap_are_one_wall_with_an_opening() -> None:
     # the far side of a junction: wall x = 3.5 for |y| > 1.2, and the corridor beyond the gap
     # seen up to its end wall x = 6; the two pieces make one candidate line

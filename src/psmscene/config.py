@@ -582,6 +582,12 @@ class HypothesisConfig:
         "itself at least min_bounded_wall_length wide: a pillar's face on the line of a "
         "shelf's front is tall, the shelf wide, neither both",
     )
+    furniture_corner_indefinite: bool = param(
+        True,
+        "",
+        "a wall's corner with a plane dropped as furniture or a pillar face (stacked, short "
+        "and bounded) becomes an indefinite end, the wall hidden behind it (False: occluding)",
+    )
     stacked_on_seen: bool = param(
         True,
         "",

@@ -833,13 +833,26 @@ def _drop_furniture_in_front(
 
 
 def _drop_walls(child: PSMHypothesis, gone: set[int], g: HypothesisConfig) -> None:
-    """Remove the walls ``gone`` from ``child``; corners joined to them become occluding."""
+    """Remove the furniture faces ``gone`` from ``child``; corners joined to them lose their
+    partner (:func:`_hidden_by_furniture`)."""
     child.walls = [w for w in child.walls if w.id not in gone]
     for w in child.walls:
         for s in w.segments:
             for e in (s.start, s.end):
                 if e.type is EndpointType.DIHEDRAL and e.partner in gone:
-                    e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
+                    _hidden_by_furniture(e, g)
+
+
+def _hidden_by_furniture(e: Endpoint, g: HypothesisConfig) -> None:
+    """A wall's corner with a plane now known to be furniture (or a pillar's face): the
+    wall goes on behind it, out of sight, so the end is indefinite (the next frame types it
+    occluding where the camera sees past it, II-E) -- with ``furniture_corner_indefinite``;
+    else occluding, as if the camera saw the wall end there."""
+    e.partner = None
+    if g.furniture_corner_indefinite:
+        e.type = EndpointType.INDEFINITE
+    else:
+        e.type, e.var = EndpointType.OCCLUDING, g.endpoint_var
 
 
 def _drop_bounded_by_new(
@@ -910,11 +923,13 @@ def repair_violations(
             new_segments.extend(split_at_intervals(s, intervals, g))
         w.segments = new_segments
     stacked = set(stacked_walls(child.walls, profile.origin, g, floor, fs, profile, behind))
+    furniture: set[int] = set()
     for w in child.walls:
         if w.segments and (
             is_short_and_bounded(w, g, fs, child.walls, profile, floor) or w.id in stacked
         ):
             w.segments = []
+            furniture.add(w.id)
             changed = True
     if not changed:
         return None
@@ -926,7 +941,11 @@ def repair_violations(
                 if e.type is EndpointType.DIHEDRAL and e.partner is not None:
                     partner = kept.get(e.partner)
                     x = None if partner is None else _partner_has_end_at(partner, w, e)
-                    if not x:
+                    if x:
+                        continue
+                    if e.partner in furniture:
+                        _hidden_by_furniture(e, g)
+                    else:  # the partner was seen through: the camera sees the corner open
                         e.type, e.partner, e.var = EndpointType.OCCLUDING, None, g.endpoint_var
     child.id = ids.hypothesis()
     child.parent = h.id
