@@ -3,7 +3,6 @@ fault it found stays mended."""
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -134,20 +133,15 @@ def test_a_shelf_front_in_line_with_a_pillar_face_stays_furniture_when_frames_dr
     wide, so the shelf front was kept as a wall over the wall behind it (Scene 0.67 at the
     last scored frame, 5.6 points below the clean run). The height must come from a plane
     itself wider than a pillar (hypotheses.tall_by_width)."""
-    from psmscene.cli import main
+    from config_runs import per_frame_scores
 
     src, plan, seed = faults.planned("corridor:1", "drop30", 60)
     seq = tmp_path / "drop30"
     faults.write_plan(src, plan, seq, seed)
 
     def last_scene(rule: str) -> float:
-        cfg = tmp_path / f"{rule}.toml"
-        cfg.write_text(f"[hypotheses]\ntall_by_width = {rule}\n")
-        out = tmp_path / rule
-        args = ["run", str(seq), "--out", str(out), "--quiet", "--no-overlays"]
-        assert main([*args, "--config", str(cfg)]) == 0
-        metrics = json.loads((out / "metrics.json").read_text())
-        return metrics["per_frame"][-1]["scene_accuracy"]
+        config = f"[hypotheses]\ntall_by_width = {rule}\n"
+        return per_frame_scores(seq, tmp_path, rule, config)[-1]["scene_accuracy"]
 
     assert last_scene("true") >= 0.93
     assert last_scene("false") < 0.80

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from config_runs import per_frame_scores
 
 from psmscene.cli import main
 from psmscene.config import Config
@@ -187,13 +188,8 @@ def test_the_corner_shelf_face_is_not_a_wall_whatever_the_jlinkage_draws(tmp_pat
     seq = cached_scene("corner", seed=0, frames=30)
 
     def plane_per_frame(rule: str) -> list[float]:
-        cfg = tmp_path / f"{rule}.toml"
-        cfg.write_text(f"[features]\njlinkage_seed = 5\n[hypotheses]\nrecess_must_close = {rule}\n")
-        out = tmp_path / rule
-        args = ["run", str(seq), "--out", str(out), "--quiet", "--no-overlays"]
-        assert main([*args, "--config", str(cfg)]) == 0
-        metrics = json.loads((out / "metrics.json").read_text())
-        return [f["plane_accuracy"] for f in metrics["per_frame"]]
+        config = f"[features]\njlinkage_seed = 5\n[hypotheses]\nrecess_must_close = {rule}\n"
+        return [f["plane_accuracy"] for f in per_frame_scores(seq, tmp_path, rule, config)]
 
     assert min(plane_per_frame("true")) >= 0.99
     assert min(plane_per_frame("false")) < 0.97
