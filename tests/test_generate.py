@@ -493,7 +493,7 @@ def test_a_face_seen_taller_than_furniture_is_no_furniture_in_front_of_a_wall() 
     I = EndpointType.INDEFINITE
     wall = _with_opening(0, -1.0, 0.0, 3.1, 5.1, 8.0)
     face = Wall.through(1, (3.1, -0.57), (5.1, -0.57), I, I)
-    face.tall, face.tall_width = True, 2.0
+    face.tall_width = 2.0
     h = PSMHypothesis(0, [wall, face], 0.0)
     assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == []
     assert h.copy().walls[1].tall and h.copy().walls[1].tall_width == 2.0  # copies keep it
@@ -502,7 +502,7 @@ def test_a_face_seen_taller_than_furniture_is_no_furniture_in_front_of_a_wall() 
     assert stacked_walls(h.walls, np.array([1.0, 0.0]), g) == [1]
     # a floor-to-ceiling pillar's 0.5 m face is as tall, but narrower than a wall
     pillar = Wall.through(1, (3.85, -0.57), (4.35, -0.57), I, I)
-    pillar.tall, pillar.tall_width = True, 0.5
+    pillar.tall_width = 0.5
     h = PSMHypothesis(0, [wall, pillar], 0.0)
     assert stacked_walls(h.walls, np.array([1.0, 0.0]), G) == [1]
 
@@ -515,7 +515,7 @@ def test_a_pillar_face_on_a_shelf_front_line_lends_the_shelf_no_height() -> None
     I = EndpointType.INDEFINITE
     wall = Wall.through(0, (1.6, -1.0), (8.4, -1.0), I, I)
     near = _with_opening(1, -0.57, 3.18, 5.04, 8.12, 8.63)
-    near.tall, near.tall_width = True, 0.51
+    near.tall_width = 0.51
     cam = np.array([0.0, 0.0])
     assert stacked_walls([wall, near], cam, G) == [1]
     g = Config().hypotheses
@@ -649,13 +649,12 @@ def test_the_side_of_a_recess_between_two_walls_is_a_wall() -> None:
     )
     back = Wall.through(1, np.array([2.4, 1.5]), np.array([4.52, 1.5]), EndpointType.OCCLUDING, d)
     side = Wall.through(2, np.array([4.52, 1.13]), np.array([4.52, 1.5]), d, d)
-    wall.tall = back.tall = True
     wall.tall_width, back.tall_width = 2.48, 2.12
     on, off = replace(G, jog_sides=True), replace(G, jog_sides=False)
     assert not is_short_and_bounded(side, on, FS, [wall, back, side])
     assert is_short_and_bounded(side, off, FS, [wall, back, side])
     front = Wall.through(3, np.array([4.52, 1.5]), np.array([5.02, 1.5]), d, d)
-    front.tall, front.tall_width = True, 0.5
+    front.tall_width = 0.5
     assert is_short_and_bounded(side, on, FS, [wall, front, side])
     cabinet = Wall.through(4, np.array([2.52, 1.5]), np.array([4.52, 1.5]), d, d)
     assert is_short_and_bounded(side, on, FS, [wall, cabinet, side])

@@ -204,6 +204,11 @@ class VerticalPlaneFeature:
     def length(self) -> float:
         return float(np.linalg.norm(self.end - self.start))
 
+    @property
+    def tall_width(self) -> float:
+        """How wide it is seen taller than furniture, metres: its length if ``tall``, else 0."""
+        return self.length if self.tall else 0.0
+
     def is_capped(self, margin: float, max_height: float) -> bool:
         """True if the camera sees above this plane: its top is well below what is in view
         (and below ``max_height``), or the camera sees past it just above its top

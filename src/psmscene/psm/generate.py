@@ -80,8 +80,7 @@ class WallCandidate:
     t1: float
     members: list[int] = field(default_factory=list)  # indices into the frame's features
     support: float = 0.0  # total length of the members, metres
-    tall: bool = False  # a member is seen taller than furniture (VerticalPlaneFeature.tall)
-    tall_width: float = 0.0  # m, the longest such member
+    tall_width: float = 0.0  # m, the longest member seen taller than furniture (0: none)
 
     @property
     def centre(self) -> np.ndarray:
@@ -123,8 +122,7 @@ def wall_candidates(
             ends[k].extend([f.start, f.end])
             c.members.append(i)
             c.support += f.length
-            c.tall = c.tall or f.tall
-            c.tall_width = max(c.tall_width, f.length if f.tall else 0.0)
+            c.tall_width = max(c.tall_width, f.tall_width)
             pts = np.stack(ends[k])
             wts = np.repeat([features[j].length for j in c.members], 2)
             c.alpha, c.d = _fit_line(pts, wts)
@@ -134,11 +132,8 @@ def wall_candidates(
         else:
             alpha, d = normalize_line(f.alpha, f.d)
             t = along_line(alpha, d, np.stack([f.start, f.end]))
-            width = f.length if f.tall else 0.0
             cands.append(
-                WallCandidate(
-                    alpha, d, float(t.min()), float(t.max()), [i], f.length, f.tall, width
-                )
+                WallCandidate(alpha, d, float(t.min()), float(t.max()), [i], f.length, f.tall_width)
             )
             ends.append([f.start, f.end])
     cands.sort(key=lambda c: -c.support)
@@ -212,7 +207,7 @@ def wall_from_candidate(
     if g.physical_priors and len(c.members) > 1:
         rays = rays_through_segment(profile, c.alpha, c.d, c.t0, c.t1, fs)
         segments = split_at_intervals(segment, violated_intervals(rays, fs), g)
-    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment], c.tall, c.tall_width)
+    return Wall(wall_id, c.alpha, c.d, cov, segments or [segment], c.tall_width)
 
 
 def split_at_intervals(

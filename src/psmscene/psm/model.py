@@ -87,8 +87,12 @@ class Wall:
     d: float
     cov: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
     segments: list[WallSegment] = field(default_factory=list)
-    tall: bool = False  # once seen taller than furniture (VerticalPlaneFeature.tall)
     tall_width: float = 0.0  # m, the longest plane on its line seen taller than furniture
+
+    @property
+    def tall(self) -> bool:
+        """Once seen taller than furniture (VerticalPlaneFeature.tall)."""
+        return self.tall_width > 0.0
 
     @staticmethod
     def through(
@@ -176,7 +180,7 @@ class Wall:
     def copy(self) -> Wall:
         return Wall(
             self.id, self.alpha, self.d, self.cov.copy(), [s.copy() for s in self.segments],
-            self.tall, self.tall_width,
+            self.tall_width,
         )  # fmt: skip
 
 

@@ -129,9 +129,7 @@ def parted_at_passages(
             segs = [s for s in w.segments if lo <= 0.5 * (s.start.t + s.end.t) < hi]
             if not segs:
                 continue
-            piece = Wall(
-                piece_ids.get(w.id, k), w.alpha, w.d, w.cov.copy(), segs, w.tall, w.tall_width
-            )
+            piece = Wall(piece_ids.get(w.id, k), w.alpha, w.d, w.cov.copy(), segs, w.tall_width)
             k += 1
             walls.append(piece)
             pieces.setdefault(w.id, []).append(piece)

@@ -210,9 +210,7 @@ def refine_hypothesis(
         members = associate(w, features, g)
         for i in members:
             ekf_update_wall(w, features[i], g)
-            w.tall = w.tall or features[i].tall
-            if features[i].tall:
-                w.tall_width = max(w.tall_width, features[i].length)
+            w.tall_width = max(w.tall_width, features[i].tall_width)
             updates += 1
         if members:
             h.update_dihedral_endpoints()
