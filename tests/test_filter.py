@@ -194,3 +194,19 @@ def test_a_frame_without_depth_does_not_cancel_a_wanted_generation() -> None:
     assert step.map_terms is None and f._wanted
     f.step(2, *_frame(cfg, _room_corner(), pose))
     assert not f._wanted  # a frame that sees the walls decides again
+
+
+def test_a_restart_forgets_the_walls_and_models_the_new_view_with_new_ids() -> None:
+    """After ``restart`` (a new view) the set is empty and the next frame models the new
+    view's walls alone, with ids the old view never used."""
+    cfg = Config()
+    f, step = _run(cfg, _corridor(), [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0)])
+    old = {w.id for h in f.hypotheses for w in h.walls}
+    assert _wall(step.map_hypothesis, math.pi / 2, 1.0) is not None
+    f.restart(2)
+    assert f.hypotheses == [] and f.map.walls == []
+    step = f.step(3, *_frame(cfg, _room_corner(), (0.0, 0.0, 0.0)))
+    h = step.map_hypothesis
+    assert _wall(h, 0.0, 3.0) is not None  # the new view's front wall
+    assert _wall(h, math.pi / 2, 1.0) is None and _wall(h, math.pi / 2, -1.0) is None
+    assert not old & {w.id for w in h.walls}

@@ -262,3 +262,46 @@ def test_dropouts_and_other_working_grids(stride: int) -> None:
     truth = (label[::stride, ::stride] == FLOOR) & (d[::stride, ::stride] > 0)
     hit = np.count_nonzero(g.mask & truth)
     assert hit / np.count_nonzero(g.mask) >= 0.99 and hit / np.count_nonzero(truth) >= 0.97
+
+
+# ------------------------------------------------------------------ measured afresh
+
+
+def test_measured_afresh_is_the_first_frame_ground_and_leaves_the_filter_alone() -> None:
+    """A camera 0.5 m high pitched 25 deg after a filter settled on 0.8 m / 15 deg: the
+    filter rejects that plane as a jump, a fresh measurement finds it (within 1 cm, 0.5 deg),
+    and the estimates of the frames after are exactly those of a run without it."""
+    steep = POSES["low-steep"]
+    frames = [frame_of("brief", seed=i, index=i) for i in range(3)]
+    later = [frame_of("brief", seed=10 + i, index=4 + i) for i in range(3)]
+    other = frame_of("low-steep", seed=7, index=3)
+
+    def run(measure: bool) -> list[GroundPlane]:
+        est = GroundEstimator(GroundConfig(), STRIDE)
+        for f in frames:
+            est.estimate(f)
+        g = est.estimate(other)
+        assert not g.measured and abs(g.height - 0.8) < 0.01
+        if measure:
+            points = backproject(other.depth, other.camera, STRIDE)
+            fresh = est.measure_afresh(other, points)
+            assert fresh is not None
+            normal, height, inliers = fresh
+            assert abs(height - steep.height) < 0.01
+            assert angle_deg(normal, steep.normal) < 0.5
+            assert inliers > 0.2 * g.mask.size
+            assert est.jumps(normal, height, g)
+            assert not est.jumps(g.normal_camera, g.height, g)
+        return [est.estimate(f) for f in later]
+
+    with_fresh, without = run(True), run(False)
+    for a, b in zip(with_fresh, without, strict=True):
+        assert a.height == b.height and np.array_equal(a.normal_camera, b.normal_camera)
+        assert np.array_equal(a.mask, b.mask)
+
+
+def test_nothing_to_measure_afresh_facing_a_wall() -> None:
+    est = GroundEstimator(GroundConfig(), STRIDE)
+    est.estimate(frame_of("brief", seed=0))
+    wall = frame_of("wall", seed=1, index=1)
+    assert est.measure_afresh(wall, backproject(wall.depth, wall.camera, STRIDE)) is None

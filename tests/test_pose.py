@@ -124,6 +124,20 @@ def test_first_frame_is_identity_and_defines_the_world() -> None:
     assert m[2, 3] == pytest.approx(0.8)  # camera 0.8 m above the world's ground z = 0
 
 
+def test_a_reset_at_an_origin_starts_the_world_there_and_tracks_on_from_it() -> None:
+    """A new view starts where the camera was last known: the first frame after
+    ``reset(origin)`` is at ``origin``, and the next one's motion composes onto it."""
+    tracker = PoseTracker(PoseConfig())
+    tracker.track(*_inputs(0.0, 0.0, 0.0, 0, seed=10))
+    origin = Pose2(2.0, -1.0, math.radians(30.0))
+    tracker.reset(origin)
+    first = tracker.track(*_inputs(0.0, 0.0, 0.0, 1, seed=10))
+    assert first.pose == origin and first.quality == PoseQuality.GOOD
+    est = tracker.track(*_inputs(0.06, 0.02, 2.0, 2, seed=11))
+    dist, ang = _step_error(origin.compose(Pose2(0.06, 0.02, math.radians(2.0))), est.pose)
+    assert dist < 0.01 and ang < 0.2, (dist, ang)
+
+
 @pytest.mark.parametrize(
     "motion",
     [(0.0, 0.0, 3.0), (0.06, 0.02, 2.0), (0.04, -0.03, -2.5)],

@@ -170,6 +170,40 @@ class GroundEstimator:
         mask, inliers = self._mask(flat, valid, slope, *plane, shape)
         return self._result(plane, mask, inliers, measured=False)
 
+    def measure_afresh(
+        self, frame: Frame, points: np.ndarray
+    ) -> tuple[np.ndarray, float, int] | None:
+        """(normal, height, inlier count) of the ground as a first frame finds it: N_appx the
+        camera's up axis and no filter to prefer a plane consistent with it (the lowest large
+        plane wins, module doc 3); None when there is none. The filter and the random stream
+        of :meth:`estimate` are left as they were (a separate stream, seeded alike), so a
+        frame measured afresh changes nothing unless its caller acts on the result."""
+        pts = np.ascontiguousarray(points, dtype=np.float32)
+        flat = pts.reshape(-1, 3)
+        valid = flat[:, 2] > 0
+        if int(np.count_nonzero(valid)) < self.cfg.ransac_min_points:
+            return None
+        saved = self._filter, self._rng
+        self._filter, self._rng = None, np.random.default_rng(self.cfg.ransac_seed)
+        try:
+            plane = self._measure(frame, pts, CAMERA_UP.copy())
+        finally:
+            self._filter, self._rng = saved
+        if plane is None:
+            return None
+        slope = self._slope(flat[:, 2], valid)
+        _, inliers = self._mask(flat, valid, slope, *plane, pts.shape[:2])
+        return plane[0], plane[1], inliers
+
+    def jumps(self, normal: np.ndarray, height: float, ground: GroundPlane) -> bool:
+        """Is the plane (``normal``, ``height``) further from ``ground`` than a rigid mount
+        moves in a frame (``max_jump_height``, ``max_jump_angle``)?"""
+        cos = float(np.asarray(normal, dtype=np.float64) @ ground.normal_camera)
+        angle = math.acos(max(-1.0, min(1.0, cos)))
+        return abs(height - ground.height) > self.cfg.max_jump_height or (
+            angle > self.cfg.max_jump_angle
+        )
+
     def _result(
         self, plane: tuple[np.ndarray, float], mask: np.ndarray, inliers: int, measured: bool
     ) -> GroundPlane:

@@ -63,6 +63,7 @@ class FrameResult:
     repeated: bool = False  # the previous frame's images again (a stalled stream): result kept
     extra_noise: float = 0.0  # m, that frame's depth noise beyond the recent level
     walls: PSMHypothesis | None = None  # the MAP parted at passages (psm.passages)
+    new_view: bool = False  # the first frame of a new view: the model restarted here
 
     @property
     def model(self) -> PSMHypothesis:
@@ -113,6 +114,7 @@ class Interpreter:
         g = self.cfg.hypotheses
         self.frame_clock = FrameClock(g.rate_window, g.rate_quantile)
         self._filtered_at: float | None = None  # timestamp of the last frame the filter took
+        self.new_views: list[int] = []  # indices of the frames that started a new view
 
     def perceive(self, frame: Frame) -> Percept:
         """Stage 1 of a frame (:meth:`psmscene.perceive.Perception.perceive`: ground, pose,
@@ -129,6 +131,8 @@ class Interpreter:
             return self._repeat(p, labels)
         if p.noisy and self.last is not None:
             return self._noisy(p, labels)
+        if p.new_view:
+            self._restart(p.frame.index)
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
@@ -150,6 +154,18 @@ class Interpreter:
         t5 = self.clock()
         timings["hypotheses"] = t5 - t4
         return self._record(p, self._result(p, step, timings), labels, t5)
+
+    def _restart(self, frame_index: int) -> None:
+        """A new view (:attr:`Percept.new_view`): what was learnt from the last one -- the
+        hypotheses, the clutter, the floor seen and the ceiling -- does not apply to it, so
+        the model starts again as at the first frame (ids go on, so none is reused)."""
+        fs = self.cfg.freespace
+        self.filter.restart(frame_index)
+        self.clutter = ClutterMap(self.cfg.output.clutter_voxel)
+        self.floor = FloorMap(fs.floor_cell, fs.floor_min_count)
+        self.ceiling = CeilingEstimate(self.cfg.output.ceiling_detections)
+        self._filtered_at = None
+        self.new_views.append(frame_index)
 
     def _output_model(self, h: PSMHypothesis, world_from_camera: np.ndarray) -> PSMHypothesis:
         """``h`` as the outputs show it: walls parted at passages (psm.passages)."""
@@ -178,6 +194,7 @@ class Interpreter:
             timings,
             rgb=p.frame.rgb if p.frame.rgb.size else None,
             walls=self._output_model(step.map_hypothesis, p.world_from_camera),
+            new_view=p.new_view,
         )
 
     def _record(self, p: Percept, result: FrameResult, labels: bool, t: float) -> FrameResult:

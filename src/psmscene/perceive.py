@@ -27,6 +27,7 @@ from psmscene.frames import (
     FrameFeatures,
     GroundPlane,
     PoseEstimate,
+    PoseQuality,
     world_from_camera,
 )
 from psmscene.geometry import Pose2, transform_points
@@ -59,6 +60,7 @@ class Tracked:
     repeated: bool = False  # the same images as the previous frame: its pose, not tracked
     noisy: bool = False  # depth far noisier than the recent frames' (Perception._track)
     extra_noise: float = 0.0  # m, the noisy frame's depth noise beyond the recent level
+    new_view: bool = False  # the first frame of a new view (Perception._new_view): restarted
 
     @property
     def frame(self) -> Frame:
@@ -84,6 +86,7 @@ class Percept:
     repeated: bool = False  # the same images as the previous frame (see Perception.track)
     noisy: bool = False  # depth far noisier than the recent frames' (Perception._track)
     extra_noise: float = 0.0  # m, the noisy frame's depth noise beyond the recent level
+    new_view: bool = False  # the first frame of a new view: the model restarts here
 
 
 class Perception:
@@ -175,10 +178,49 @@ class Perception:
         t2 = self.clock()
         noisy, excess = self.noise.add(located.noise)
         pose = self.pose.track(located.frame, located.ground, located.points, excess)
+        new_view = self._new_view(located, pose)
+        if new_view:
+            # the last frame's pose is the new view's origin (where the camera was last known)
+            origin = self._last_tracked.pose.pose if self._last_tracked else None
+            self.ground.reset()
+            located = self.locate(frame)
+            self.pose.reset(origin)
+            pose = self.pose.track(located.frame, located.ground, located.points, excess)
         timings = dict(located.timings)
         timings["pose"] = self.clock() - t2
         world_from_cam = world_from_camera(located.ground, pose.pose)
-        return Tracked(located, pose, world_from_cam, timings, noisy=noisy, extra_noise=excess)
+        return Tracked(
+            located,
+            pose,
+            world_from_cam,
+            timings,
+            noisy=noisy,
+            extra_noise=excess,
+            new_view=new_view,
+        )
+
+    def _new_view(self, located: Located, pose: PoseEstimate) -> bool:
+        """Does this frame start a new view (``ground.new_view``)? The tracker could not
+        relate it to the last frame (pose not good); the ground the rigid-mount filter holds
+        is not in it (it explains less than ``min_inlier_fraction`` of the valid pixels, the
+        share below which the ground stage says "too little ground in view"); and the
+        ground measured afresh, as in a first frame
+        (:meth:`GroundEstimator.measure_afresh`), is (at least that share), beyond a rigid
+        mount's jump from the filtered one. A robot's camera does not jump so: the frames
+        are separate snapshots, or the camera was carried or re-mounted, and nothing learnt
+        from the last view applies. (A robot facing a wall sees no ground at all, and one
+        whose mount tilts a little still sees the filtered plane's floor.)"""
+        g = self.cfg.ground
+        if not g.new_view or pose.quality is PoseQuality.GOOD or self.ground.filtered is None:
+            return False
+        need = g.min_inlier_fraction * int(np.count_nonzero(located.valid))
+        if located.ground.inlier_count >= need:
+            return False
+        fresh = self.ground.measure_afresh(located.frame, located.points)
+        if fresh is None:
+            return False
+        normal, height, inliers = fresh
+        return inliers >= need and self.ground.jumps(normal, height, located.ground)
 
     def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
         """Vertical-plane and point-set features of a located frame in the frame given by
@@ -254,6 +296,7 @@ class Perception:
             timings,
             noisy=tracked.noisy,
             extra_noise=tracked.extra_noise,
+            new_view=tracked.new_view,
         )
         self._last_percept = percept
         return percept

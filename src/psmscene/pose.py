@@ -320,10 +320,13 @@ class PoseTracker:
         self._icp = IcpSettings.from_config(cfg)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget everything: the next frame defines the world frame again."""
+    def reset(self, origin: Pose2 | None = None) -> None:
+        """Forget everything: the next frame defines the world frame again, at ``origin``
+        (default the identity; a new view starts where the last one was, so the trajectory
+        stays in one frame)."""
         self._ref: _Reference | None = None
-        self._pose = Pose2.identity()
+        self._origin = origin if origin is not None else Pose2.identity()
+        self._pose = self._origin
         self._velocity = Pose2.identity()  # last per-frame motion (constant-motion model)
         self._predicted_run = 0  # consecutive frames whose motion was predicted
         self._previous_delta = Pose2.identity()  # the motion before that
@@ -444,9 +447,9 @@ class PoseTracker:
         ref = self._ref
         self._carried = None
         if not self._started:
-            estimate = PoseEstimate(Pose2.identity(), Pose2.identity())
+            estimate = PoseEstimate(self._origin, Pose2.identity())
             self._started = True
-            self._pose = Pose2.identity()
+            self._pose = self._origin
         elif ref is None or ref.depth.shape != depth.shape or ref.camera != frame.camera:
             # nothing to track from (no frame with depth yet, or the camera changed)
             motion = self._prediction()

@@ -296,6 +296,15 @@ def format_summary(
             f"stream): {_first(rec.repeated_stems, n)}; each is labelled from the last new "
             "frame's pose and model (pose.skip_repeated)"
         )
+    if rec.new_view_stems:
+        n = len(rec.new_view_stems)
+        lines.append(
+            f"  new views     {n} frames the tracker could not relate to the one before, with "
+            f"the ground beyond a rigid mount's jump (separate snapshots, a carried camera): "
+            f"{_first(rec.new_view_stems, n)}; the ground, pose and model restart at each, "
+            "and the final model is that of the last view (ground.new_view = false turns "
+            "this off)"
+        )
     if rec.noisy_frames:
         lines.append(
             f"  depth         {rec.noisy_frames} frames far noisier than the recent ones "

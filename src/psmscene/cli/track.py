@@ -39,7 +39,7 @@ from psmscene.perceive import Perception
 
 CSV_HEADER = (
     "stem,timestamp,ground_height,pitch_deg,roll_deg,ground_measured,correspondences,"
-    "inliers,icp_residual,predicted,quality,x,y,theta_deg,ms"
+    "inliers,icp_residual,predicted,quality,x,y,theta_deg,ms,new_view"
 )
 
 
@@ -53,6 +53,7 @@ class TrackRow:
     estimate: PoseEstimate
     world_from_camera: np.ndarray  # 4x4
     ms: float  # ground + pose time for this frame
+    new_view: bool = False  # the ground, pose and model restarted here (ground.new_view)
 
     def csv(self) -> str:
         g, e = self.ground, self.estimate
@@ -61,7 +62,7 @@ class TrackRow:
             f"{self.stem},{self.timestamp:.6f},{g.height:.4f},{math.degrees(g.pitch):.3f},"
             f"{math.degrees(g.roll):.3f},{int(g.measured)},{e.correspondences},{e.inliers},"
             f"{e.icp_residual:.5f},{int(e.predicted)},{e.quality},{p.x:.4f},{p.y:.4f},"
-            f"{math.degrees(p.theta):.3f},{self.ms:.2f}"
+            f"{math.degrees(p.theta):.3f},{self.ms:.2f},{int(self.new_view)}"
         )
 
 
@@ -97,7 +98,9 @@ def track_frames(
         t = perception.track(frame)
         ms = 1000.0 * sum(t.timings.values())
         summary.rows.append(
-            TrackRow(frame.stem, frame.timestamp, t.ground, t.pose, t.world_from_camera, ms)
+            TrackRow(
+                frame.stem, frame.timestamp, t.ground, t.pose, t.world_from_camera, ms, t.new_view
+            )
         )
         if progress is not None:
             progress(k + 1)
@@ -142,6 +145,12 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
         f"path length m       {path_length(summary.trajectory().positions):.3f} (estimated)",
         f"ms per frame        median {np.median(ms):.1f} (ground + pose)",
     ]
+    views = summary.count(lambda r: r.new_view)
+    if views:
+        lines.append(
+            f"new views           {views} frames (the tracker lost the camera and the ground "
+            "moved beyond a rigid mount's jump: the ground and pose restarted there)"
+        )
     bad = summary.count(lambda r: r.estimate.quality != PoseQuality.GOOD)
     if n and bad > 0.2 * n:
         lines.append(

@@ -118,6 +118,7 @@ class Recording:
     metrics: Metrics | None = None  # when a Truth was given
     noisy_frames: int = 0  # frames whose depth was far noisier than the recent frames'
     repeated_stems: list[str] = field(default_factory=list)  # frames repeating the one before
+    new_view_stems: list[str] = field(default_factory=list)  # frames that started a new view
 
 
 @dataclass(slots=True)
@@ -131,6 +132,7 @@ class _Track:
     fallbacks: int = 0
     noisy: int = 0
     repeated: list[str] = field(default_factory=list)
+    new_views: list[str] = field(default_factory=list)
 
 
 class Recorder:
@@ -181,6 +183,8 @@ class Recorder:
         t.noisy += result.noisy
         if result.repeated:
             t.repeated.append(result.stem)
+        if result.new_view:
+            t.new_views.append(result.stem)
         if result.plane_labels is not None and result.scene_labels is not None:
             for kind, image in (("plane", result.plane_labels), ("scene", result.scene_labels)):
                 rel = Path("labels") / kind / f"{result.stem}.png"
@@ -249,6 +253,7 @@ class Recorder:
             metrics,
             t.noisy,
             list(t.repeated),
+            list(t.new_views),
         )
 
     def _draw_map(self, final: Interpretation) -> np.ndarray:

@@ -109,6 +109,16 @@ class HypothesisFilter:
         self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
         self._wanted = False  # the last frame asked for generation (a long feature unexplained)
 
+    def restart(self, frame_index: int) -> None:
+        """Forget the hypotheses: the next frame starts the set again, as the first frame
+        did (a new view, :attr:`psmscene.perceive.Percept.new_view`). Ids go on from where
+        they were, so no id of the new view names a wall of the old one."""
+        self.hypotheses = []
+        self.last_generation = -(10**9)
+        self._weight = 1.0
+        self.map = _empty_hypothesis(self.ids, frame_index)
+        self._wanted = False
+
     @classmethod
     def from_config(cls, cfg: Config) -> HypothesisFilter:
         """A filter with the sections of ``cfg`` it reads (:meth:`FilterParams.from_config`)."""
