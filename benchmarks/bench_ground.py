@@ -70,6 +70,7 @@ def bench_scene(name: str, scene: Scene, frames: int, use_o3d: bool) -> None:
     t_given, t_full, err_h, err_n, prec, rec, measured = [], [], [], [], [], [], 0
     o3d_t, o3d_p, o3d_r, o3d_h = [], [], [], []
     frames_pts = []
+    frames_in = []
     for i in range(frames):
         frame = make_frame(noisy(depth, rng), i)
         t0 = time.perf_counter()
@@ -87,6 +88,14 @@ def bench_scene(name: str, scene: Scene, frames: int, use_o3d: bool) -> None:
         prec.append(p)
         rec.append(r)
         frames_pts.append(pts)
+        frames_in.append(frame)
+    # the new-view check's fresh measurement (Perception._new_view: only on frames the
+    # tracker could not relate to the last whose filtered ground explains almost nothing)
+    t_fresh = []
+    for frame, pts in zip(frames_in, frames_pts, strict=True):
+        t1 = time.perf_counter()
+        est.measure_afresh(frame, pts)
+        t_fresh.append(time.perf_counter() - t1)
     for pts in frames_pts if use_o3d else []:  # a separate pass: no cache interference
         t, p, r, eh = open3d_peer(pts, truth, scene)
         o3d_t.append(t)
@@ -100,7 +109,8 @@ def bench_scene(name: str, scene: Scene, frames: int, use_o3d: bool) -> None:
         f"|dh| med {100 * np.median(err_h):.2f} max {100 * np.max(err_h):.2f} cm  "
         f"angle med {np.median(err_n):.3f} max {np.max(err_n):.3f} deg  "
         f"P {np.median(prec):.4f} (min {np.min(prec):.4f})  R {np.median(rec):.4f} "
-        f"(min {np.min(rec):.4f})  measured {measured}/{frames}"
+        f"(min {np.min(rec):.4f})  measured {measured}/{frames}  "
+        f"measure_afresh {1e3 * np.median(t_fresh):5.2f} ms"
     )
     if use_o3d:
         print(
