@@ -133,3 +133,20 @@ def test_a_second_view_is_interpreted_as_well_as_on_its_own(tmp_path: Path) -> N
     for key in ("plane_accuracy", "scene_accuracy"):
         assert joined[1][key] >= alone[key] - 0.01, (key, joined[1][key], alone[key])
     assert off[1]["scene_accuracy"] < joined[1]["scene_accuracy"] - 0.05, (off[1], joined[1])
+
+
+def test_a_noisy_first_frame_of_a_new_view_still_restarts_the_model() -> None:
+    """The noisy-frame rule keeps the last model for a frame far noisier than the recent
+    ones; the first frame of a new view has no model of its own to keep, so it restarts
+    the model all the same (and is labelled from the new view's model, not the old)."""
+    interp = Interpreter(Config())
+    rng = np.random.default_rng(0)
+    results = []
+    for i, m in enumerate(SNAPSHOT_MOUNTS[:3]):
+        frame = _snapshot(i, *m)
+        if i == 2:  # a burst of depth noise, 5 cm, on the new view's first frame
+            noise = rng.normal(0.0, 0.05, frame.depth.shape).astype(np.float32)
+            frame.depth = np.where(frame.depth > 0, frame.depth + noise, 0).astype(np.float32)
+        results.append(interp.step(frame))
+    assert interp.new_views == [2] and results[2].new_view
+    assert results[2].filter is not results[1].filter  # stepped afresh, not the last result

@@ -129,10 +129,12 @@ class Interpreter:
         self.frame_clock.add(p.frame.timestamp)
         if p.repeated and self.last is not None:
             return self._repeat(p, labels)
-        if p.noisy and self.last is not None:
-            return self._noisy(p, labels)
         if p.new_view:
+            # the first frame of a new view builds the model afresh, noisy or not: the last
+            # view's model is not this view's to keep
             self._restart(p.frame.index)
+        elif p.noisy and self.last is not None:
+            return self._noisy(p, labels)
         t4 = self.clock()
         timings = dict(p.timings)
         self.floor.add(p.floor_xy)
