@@ -150,3 +150,23 @@ def test_a_noisy_first_frame_of_a_new_view_still_restarts_the_model() -> None:
         results.append(interp.step(frame))
     assert interp.new_views == [2] and results[2].new_view
     assert results[2].filter is not results[1].filter  # stepped afresh, not the last result
+
+
+REAL_SNAPSHOTS = Path("/work/shared/data/real/felixchen_floor_boxes")
+
+
+@pytest.mark.skipif(not REAL_SNAPSHOTS.is_dir(), reason="the real recordings are not here")
+def test_real_separate_snapshots_each_get_their_own_ground() -> None:
+    """11 separate RealSense snapshots 0.2 m above a bedroom floor (`felixchen_floor_boxes`,
+    real, no labels): run as one sequence, the ground is measured in 8 of them with the rule,
+    in 1 without (the rigid-mount filter rejects every other mount)."""
+    source = open_sequence(REAL_SNAPSHOTS)
+
+    def measured(cfg: Config) -> int:
+        perception = Perception(cfg)
+        return sum(perception.track(source.read(i)).ground.measured for i in range(len(source)))
+
+    off = Config()
+    off.ground = replace(off.ground, new_view=False)
+    assert measured(Config()) >= 8
+    assert measured(off) <= 1

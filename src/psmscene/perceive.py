@@ -201,26 +201,32 @@ class Perception:
 
     def _new_view(self, located: Located, pose: PoseEstimate) -> bool:
         """Does this frame start a new view (``ground.new_view``)? The tracker could not
-        relate it to the last frame (pose not good); the ground the rigid-mount filter holds
-        is not in it (it explains less than ``min_inlier_fraction`` of the valid pixels, the
-        share below which the ground stage says "too little ground in view"); and the
-        ground measured afresh, as in a first frame
-        (:meth:`GroundEstimator.measure_afresh`), is (at least that share), beyond a rigid
-        mount's jump from the filtered one. A robot's camera does not jump so: the frames
-        are separate snapshots, or the camera was carried or re-mounted, and nothing learnt
-        from the last view applies. (A robot facing a wall sees no ground at all, and one
-        whose mount tilts a little still sees the filtered plane's floor.)"""
+        relate it to the last frame (pose not good), and the ground measured afresh, as in
+        a first frame (:meth:`GroundEstimator.measure_afresh`), holds at least
+        ``min_inlier_fraction`` of the valid pixels (the share below which the ground stage
+        says "too little ground in view") beyond a rigid mount's jump from the ground the
+        filter gave, which is not in the frame: it explains less than that share or, when
+        the tracker found no motion at all (pose lost), less than the fresh one. A robot's
+        camera does not jump so: the frames are separate snapshots, or the camera was
+        carried or re-mounted, and nothing learnt from the last view applies. (A robot
+        facing a wall sees no ground at all; one whose mount tilts a little still sees the
+        filtered plane's floor; a blurred or dark frame has no other ground.)"""
         g = self.cfg.ground
         if not g.new_view or pose.quality is PoseQuality.GOOD or self.ground.filtered is None:
             return False
         need = g.min_inlier_fraction * int(np.count_nonzero(located.valid))
-        if located.ground.inlier_count >= need:
+        held = located.ground.inlier_count
+        if held >= need and pose.quality is not PoseQuality.LOST:
             return False
         fresh = self.ground.measure_afresh(located.frame, located.points)
         if fresh is None:
             return False
         normal, height, inliers = fresh
-        return inliers >= need and self.ground.jumps(normal, height, located.ground)
+        return (
+            inliers >= need
+            and (held < need or inliers > held)
+            and self.ground.jumps(normal, height, located.ground)
+        )
 
     def features(self, located: Located, world_from_camera: np.ndarray) -> FrameFeatures:
         """Vertical-plane and point-set features of a located frame in the frame given by
