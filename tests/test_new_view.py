@@ -170,3 +170,24 @@ def test_real_separate_snapshots_each_get_their_own_ground() -> None:
     off.ground = replace(off.ground, new_view=False)
     assert measured(Config()) >= 8
     assert measured(off) <= 1
+
+
+@pytest.mark.slow
+def test_the_run_summary_and_track_csv_name_the_new_view(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Two randomised rooms run as one sequence: ``run`` says at which frame the second view
+    starts, and ``track`` marks it in track.csv (``new_view`` 1 there, 0 elsewhere)."""
+    both = _concatenated(
+        [cached_random_scene(0, "room", 10), cached_random_scene(2, "room", 10)],
+        10,
+        tmp_path / "both",
+    )
+    assert main(["run", str(both), "--out", str(tmp_path / "run"), "--no-overlays"]) == 0
+    out = capsys.readouterr().out
+    assert "new views     1 frame the tracker" in out and ": 000010;" in out, out
+    assert main(["track", str(both), "--out", str(tmp_path / "track")]) == 0
+    rows = (tmp_path / "track" / "track.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    flags = [row.split(",")[header.index("new_view")] for row in rows[1:]]
+    assert flags == ["0"] * 10 + ["1"] + ["0"] * 9

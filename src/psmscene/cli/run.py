@@ -299,11 +299,11 @@ def format_summary(
     if rec.new_view_stems:
         n = len(rec.new_view_stems)
         lines.append(
-            f"  new views     {n} frames the tracker could not relate to the one before, with "
-            f"the ground beyond a rigid mount's jump (separate snapshots, a carried camera): "
-            f"{_first(rec.new_view_stems, n)}; the ground, pose and model restart at each, "
-            "and the final model is that of the last view (ground.new_view = false turns "
-            "this off)"
+            f"  new views     {n} frame{'s' if n != 1 else ''} the tracker could not relate to "
+            "the one before, with the ground beyond a rigid mount's jump (separate snapshots, "
+            f"a carried camera): {_first(rec.new_view_stems, n)}; the ground, pose and model "
+            "restart at each, and the final model is that of the last view (ground.new_view = "
+            "false turns this off)"
         )
     if rec.noisy_frames:
         lines.append(

@@ -148,8 +148,9 @@ def format_summary(summary: TrackSummary, groundtruth: Path | None) -> str:
     views = summary.count(lambda r: r.new_view)
     if views:
         lines.append(
-            f"new views           {views} frames (the tracker lost the camera and the ground "
-            "moved beyond a rigid mount's jump: the ground and pose restarted there)"
+            f"new views           {views} frame{'s' if views != 1 else ''} (the tracker lost "
+            "the camera and the ground moved beyond a rigid mount's jump: the ground and pose "
+            "restarted there)"
         )
     bad = summary.count(lambda r: r.estimate.quality != PoseQuality.GOOD)
     if n and bad > 0.2 * n:
