@@ -142,9 +142,10 @@ class GroundConfig:
         True,
         "",
         "a frame the tracker cannot relate to the last (pose not good) whose ground, measured "
-        "afresh as in a first frame, explains more of it than the filtered ground and jumps "
-        "from it beyond max_jump_*: a new view (separate snapshots, a camera carried or "
-        "re-mounted); the ground filter, the pose reference and the model restart there",
+        "afresh as in a first frame, holds min_inlier_fraction of it beyond max_jump_* from "
+        "the filtered ground, which holds less (or, pose lost, less than the fresh one): a "
+        "new view (separate snapshots, a camera carried or re-mounted); the ground filter, "
+        "the pose reference and the model restart there",
     )
     default_height: float = param(0.8, "m", "height assumed before any ground was measured")
     default_pitch: float = param(0.0, "rad", "pitch assumed before any ground was measured")

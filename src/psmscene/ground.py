@@ -198,9 +198,15 @@ class GroundEstimator:
     def jumps(self, normal: np.ndarray, height: float, ground: GroundPlane) -> bool:
         """Is the plane (``normal``, ``height``) further from ``ground`` than a rigid mount
         moves in a frame (``max_jump_height``, ``max_jump_angle``)?"""
-        cos = float(np.asarray(normal, dtype=np.float64) @ ground.normal_camera)
+        return self._jump(normal, height, ground.normal_camera, ground.height)
+
+    def _jump(
+        self, normal: np.ndarray, height: float, other_normal: np.ndarray, other_height: float
+    ) -> bool:
+        """Two planes further apart than a rigid mount moves in a frame."""
+        cos = float(np.asarray(normal, dtype=np.float64) @ other_normal)
         angle = math.acos(max(-1.0, min(1.0, cos)))
-        return abs(height - ground.height) > self.cfg.max_jump_height or (
+        return abs(height - other_height) > self.cfg.max_jump_height or (
             angle > self.cfg.max_jump_angle
         )
 
@@ -410,13 +416,11 @@ class GroundEstimator:
             self._filter = _Filter(height, pitch, roll)
             self._rejected = []
             return True
-        angle = math.acos(max(-1.0, min(1.0, float(normal @ f.normal))))
-        if abs(height - f.height) > cfg.max_jump_height or angle > cfg.max_jump_angle:
+        if self._jump(normal, height, f.normal, f.height):
             # A rigid mount does not jump: reject, unless the jump persists consistently.
             if self._rejected:
                 h0, n0 = self._rejected[-1]
-                a0 = math.acos(max(-1.0, min(1.0, float(normal @ n0))))
-                if abs(height - h0) > cfg.max_jump_height or a0 > cfg.max_jump_angle:
+                if self._jump(normal, height, n0, h0):
                     self._rejected = []
             self._rejected.append((height, normal))
             if len(self._rejected) < cfg.reinit_after:
