@@ -8,13 +8,13 @@ reference and the model restart (psmscene.perceive.Perception._new_view).
 
 from __future__ import annotations
 
-import json
 import shutil
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from config_runs import per_frame_scores
 from ground_scene import CAMERA, Scene, render
 
 from psmscene.cli import main
@@ -119,16 +119,9 @@ def test_a_second_view_is_interpreted_as_well_as_on_its_own(tmp_path: Path) -> N
     first, second = cached_random_scene(0, "room", 10), cached_random_scene(2, "room", 10)
     both = _concatenated([first, second], 10, tmp_path / "both")
 
-    def scores(seq: Path, name: str, extra: list[str]) -> list[dict[str, float]]:
-        out = tmp_path / name
-        assert main(["run", str(seq), "--out", str(out), "--quiet", "--no-overlays", *extra]) == 0
-        return json.loads((out / "metrics.json").read_text())["per_frame"]
-
-    alone = scores(second, "alone", [])[0]
-    joined = scores(both, "joined", [])
-    off_cfg = tmp_path / "off.toml"
-    off_cfg.write_text("[ground]\nnew_view = false\n")
-    off = scores(both, "off", ["--config", str(off_cfg)])
+    alone = per_frame_scores(second, tmp_path, "alone", "")[0]
+    joined = per_frame_scores(both, tmp_path, "joined", "")
+    off = per_frame_scores(both, tmp_path, "off", "[ground]\nnew_view = false\n")
     assert [r["stem"] for r in joined] == ["000000", "000010"]
     for key in ("plane_accuracy", "scene_accuracy"):
         assert joined[1][key] >= alone[key] - 0.01, (key, joined[1][key], alone[key])
