@@ -65,15 +65,37 @@ def test_compressed_ros1_bags_as_the_tum_benchmark_ships_them(
     assert all(np.array_equal(a.depth, b.depth) for a, b in zip(frames, bag, strict=True))
 
 
+def _png_colour_copy(seq_dir: Path, out: Path, n: int) -> Path:
+    """The first ``n`` frames of a TUM folder with its JPEG colour images written as PNG
+    (lossless: the decoded pixels). A bag of raw images holds those pixels, and its grey
+    image is converted from them; a JPEG folder's grey is the file's own luminance
+    (``Frame.luma``), so the PNG copy is the folder that holds what the bag holds."""
+    seq = open_sequence(seq_dir)
+    rgb_lines, depth_lines = [], []
+    for pair in seq.pairs[:n]:
+        rgb = cv2.imread(str(pair.rgb_path), cv2.IMREAD_COLOR)
+        (out / "rgb").mkdir(parents=True, exist_ok=True)
+        (out / "depth").mkdir(exist_ok=True)
+        cv2.imwrite(str(out / "rgb" / f"{pair.stem}.png"), rgb)
+        (out / "depth" / pair.depth_path.name).write_bytes(pair.depth_path.read_bytes())
+        rgb_lines.append(f"{pair.rgb_timestamp:.6f} rgb/{pair.stem}.png")
+        depth_lines.append(f"{pair.depth_timestamp:.6f} depth/{pair.depth_path.name}")
+    (out / "rgb.txt").write_text("\n".join(rgb_lines) + "\n")
+    (out / "depth.txt").write_text("\n".join(depth_lines) + "\n")
+    (out / "camera.json").write_bytes((seq_dir / "camera.json").read_bytes())
+    return out
+
+
 @pytest.mark.slow
 def test_run_on_a_bag_gives_the_outputs_of_the_folder_run(
     tmp_path: Path, corner: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    frames = list(itertools.islice(open_sequence(corner), 12))
+    folder = _png_colour_copy(corner, tmp_path / "png", 12)
+    frames = list(open_sequence(folder))
     bag = write_bag(frames, tmp_path / "c.bag", "ros1")
     a, b = tmp_path / "a", tmp_path / "b"
     common = ["--max-frames", "12", "--label-every", "4", "--quiet"]
-    assert main(["run", str(corner), "--out", str(a), *common]) == 0
+    assert main(["run", str(folder), "--out", str(a), *common]) == 0
     assert main(["run", str(bag), "--out", str(b), *common]) == 0
     capsys.readouterr()
     for kind in ("plane", "scene"):
@@ -152,6 +174,19 @@ def _bag(path: Path, rgb: tuple[str, object], depth: tuple[str, object], info: b
 
 RGB = np.random.default_rng(0).integers(0, 255, (H, W, 3), dtype=np.uint8)
 MM = np.random.default_rng(1).integers(300, 5000, (H, W)).astype(np.uint16)
+
+
+def test_a_jpeg_compressed_colour_message_gives_its_own_luminance(tmp_path: Path) -> None:
+    """As a JPEG file of a folder does (``Frame.luma``): the same grey for the same bytes."""
+    smooth = cv2.GaussianBlur(RGB, (0, 0), 2.0)
+    bag = open_bag(_bag(tmp_path / "j.bag", ("jpeg", smooth), ("16UC1", MM)))
+    frame = bag.read(0)
+    ok, buf = cv2.imencode(".jpg", smooth)
+    assert ok and frame.luma is not None
+    assert np.array_equal(frame.grey, cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE))
+    raw = open_bag(_bag(tmp_path / "r.bag", ("rgb8", RGB), ("16UC1", MM))).read(0)
+    assert raw.luma is None
+    assert np.array_equal(raw.grey, cv2.cvtColor(RGB, cv2.COLOR_RGB2GRAY))
 
 
 @pytest.mark.parametrize(
@@ -269,9 +304,10 @@ def test_info_lists_topics_types_and_rates(
 def test_track_on_a_bag_gives_the_trajectory_of_the_folder(
     tmp_path: Path, corner: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    bag = write_bag(itertools.islice(open_sequence(corner), 6), tmp_path / "k.mcap", "mcap")
+    folder = _png_colour_copy(corner, tmp_path / "png", 6)
+    bag = write_bag(open_sequence(folder), tmp_path / "k.mcap", "mcap")
     a, b = tmp_path / "a", tmp_path / "b"
-    assert main(["track", str(corner), "--out", str(a), "--frames", "6", "--quiet"]) == 0
+    assert main(["track", str(folder), "--out", str(a), "--frames", "6", "--quiet"]) == 0
     assert main(["track", str(bag), "--out", str(b), "--quiet"]) == 0
     capsys.readouterr()
     assert (a / "trajectory.txt").read_text() == (b / "trajectory.txt").read_text()

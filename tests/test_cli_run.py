@@ -102,6 +102,36 @@ def test_pipelined_run_is_identical(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert ja["walls"] == jb["walls"] and ja["clutter"] == jb["clutter"]
 
 
+def test_which_frames_are_decoded_in_colour_changes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 13: a run decodes a JPEG's colour only for the frames it shows (the overlays
+    of labelled frames, every frame of --video); the method sees the file's own luminance
+    either way, so no overlays, and colour for every frame, give the default run's results."""
+    seq = cached_scene("corner", seed=0, frames=30)
+    runs = {
+        "default": [],
+        "no_overlays": ["--no-overlays"],
+        "video": ["--video", str(tmp_path / "v.mp4")],
+    }
+    for name, extra in runs.items():
+        assert main(["run", str(seq), "--out", str(tmp_path / name), "--quiet", *extra]) == 0
+    capsys.readouterr()
+    a = tmp_path / "default"
+    assert len(list((a / "overlays").glob("*.png"))) == 3
+    assert not (tmp_path / "no_overlays" / "overlays").exists()
+    for name in ("no_overlays", "video"):
+        b = tmp_path / name
+        assert (a / "trajectory.txt").read_text() == (b / "trajectory.txt").read_text()
+        for png in sorted((a / "labels" / "scene").glob("*.png")):
+            assert np.array_equal(
+                read_label_png(png), read_label_png(b / "labels" / "scene" / png.name)
+            )
+        ja = json.loads((a / "interpretation.json").read_text())
+        jb = json.loads((b / "interpretation.json").read_text())
+        assert ja["walls"] == jb["walls"] and ja["clutter"] == jb["clutter"]
+
+
 def _copy_scene(tmp_path: Path, frames: int = 10) -> Path:
     """A writable copy of a short cached scene (images linked, lists copied)."""
     src = cached_scene("corner", seed=0, frames=frames)

@@ -126,17 +126,19 @@ def test_reseed_is_the_clean_input_run_with_another_sampler_seed() -> None:
 def test_a_shelf_front_in_line_with_a_pillar_face_stays_furniture_when_frames_drop(
     tmp_path: Path,
 ) -> None:
-    """corridor:1 of the development range with 30 % of its frames dropped (the sweep's
-    drop30): a 1.87 m shelf front (its top seen) and, 3 m on along its line, a
+    """corridor:1 of the development range with 10 % of its frames dropped (the sweep's
+    drop10; its drop30 showed the same until the tracker took a JPEG's own luminance, a
+    grey image one grey level apart, issue 13): a 1.87 m shelf front (its top seen) and,
+    3 m on along its line, a
     floor-to-ceiling pillar's 0.5 m face, both 0.43 m in front of the right wall. J-linkage
     joined them into one line, seen tall over the pillar only; the line counted as tall and
-    wide, so the shelf front was kept as a wall over the wall behind it (Scene 0.67 at the
-    last scored frame, 5.6 points below the clean run). The height must come from a plane
-    itself wider than a pillar (hypotheses.tall_by_width)."""
+    wide, so the shelf front was kept as a wall over the wall behind it (Scene 0.76 at the
+    last scored frame, 0.96 with the rule). The height must come from a plane itself wider
+    than a pillar (hypotheses.tall_by_width)."""
     from config_runs import per_frame_scores
 
-    src, plan, seed = faults.planned("corridor:1", "drop30", 60)
-    seq = tmp_path / "drop30"
+    src, plan, seed = faults.planned("corridor:1", "drop10", 60)
+    seq = tmp_path / "drop10"
     faults.write_plan(src, plan, seq, seed)
 
     def last_scene(rule: str) -> float:

@@ -181,14 +181,15 @@ def test_the_pipelined_mode_takes_any_iterable_of_frames(
 
 @pytest.mark.slow
 def test_the_corner_shelf_face_is_not_a_wall_whatever_the_jlinkage_draws(tmp_path: Path) -> None:
-    """The built-in corner with J-linkage seed 5: the shelf's face, seen before the stretch
-    of wall behind it up to the room's corner, once made a hypothesis with a recess behind
-    it that won from frame 20 (Plane 0.95 there, 0.93 by frame 40). A recess must close
+    """The built-in corner with J-linkage seed 13 (seed 5 until the tracker took a JPEG's
+    own luminance, issue 13): the shelf's face, seen before the stretch of wall behind it
+    up to the room's corner, once made a hypothesis with a recess behind it that won from
+    frame 20 (Plane 0.95 there, 0.93 by frame 40). A recess must close
     (hypotheses.recess_must_close); with the rule off the scene still shows the failure."""
     seq = cached_scene("corner", seed=0, frames=30)
 
     def plane_per_frame(rule: str) -> list[float]:
-        config = f"[features]\njlinkage_seed = 5\n[hypotheses]\nrecess_must_close = {rule}\n"
+        config = f"[features]\njlinkage_seed = 13\n[hypotheses]\nrecess_must_close = {rule}\n"
         return [f["plane_accuracy"] for f in per_frame_scores(seq, tmp_path, rule, config)]
 
     assert min(plane_per_frame("true")) >= 0.99

@@ -89,6 +89,47 @@ def test_grayscale_and_jpeg_colour_become_three_channels(tmp_path: Path) -> None
     assert seq.read(1).rgb.shape == (H, W, 3)
 
 
+CAM64 = {**CAM, "width": 64, "height": 48}
+
+
+def test_a_jpeg_frame_read_without_colour_has_the_same_grey(tmp_path: Path) -> None:
+    """Issue 13: a JPEG's grey image is the file's own luminance, the same whether or not
+    its colour is decoded too, so which frames the run decodes in colour (the labelled ones,
+    for the overlays) cannot change what the tracker sees."""
+    root = make_sequence(tmp_path, n=2, size=(64, 48), camera=CAM64, suffix=".jpg")
+    seq = open_sequence(root)
+    both, grey_only = seq.read(1), seq.read(1, colour=False)
+    assert both.has_colour and both.rgb.shape == (48, 64, 3)
+    assert not grey_only.has_colour and grey_only.rgb.shape == (0, 0, 3)
+    expect = cv2.imread(str(seq.pairs[1].rgb_path), cv2.IMREAD_GRAYSCALE)
+    assert grey_only.grey.dtype == np.uint8 and np.array_equal(grey_only.grey, expect)
+    assert np.array_equal(both.grey, grey_only.grey)
+    assert np.array_equal(both.depth, grey_only.depth)
+    # the luminance is the colour image's grey up to the decoder's rounding (and, on this
+    # noise image, colours clipped to 0 or 255)
+    own = cv2.cvtColor(both.rgb, cv2.COLOR_RGB2GRAY).astype(int)
+    assert np.abs(own - both.grey.astype(int)).mean() <= 1.0
+    by_frame = list(seq.frames(colour=lambda i: i == 0))
+    assert [f.has_colour for f in by_frame] == [True, False]
+    assert np.array_equal(by_frame[1].grey, grey_only.grey)
+
+
+def test_png_colour_is_always_decoded_and_its_grey_converted(tmp_path: Path) -> None:
+    seq = open_sequence(make_sequence(tmp_path, n=1))
+    frame = seq.read(0, colour=False)  # a PNG has no cheaper grey: colour is decoded
+    assert frame.has_colour and frame.luma is None
+    assert np.array_equal(frame.grey, cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY))
+
+
+def test_a_truncated_jpeg_read_without_colour_is_one_line(tmp_path: Path) -> None:
+    root = make_sequence(tmp_path, n=2, size=(64, 48), camera=CAM64, suffix=".jpg")
+    seq = open_sequence(root)
+    path = seq.pairs[1].rgb_path
+    path.write_bytes(path.read_bytes()[:40])
+    with pytest.raises(InputError, match=r"0\.100000\.jpg: (truncated|corrupt) JPEG"):
+        seq.read(1, colour=False)
+
+
 def test_unpaired_frames_are_counted_and_warned(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:

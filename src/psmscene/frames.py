@@ -102,14 +102,36 @@ class Frame:
     index: int  # 0-based position in the sequence (after association)
     stem: str  # colour file name without folder and suffix: outputs are named by it
     timestamp: float  # seconds (the colour image's stamp)
-    rgb: np.ndarray  # (H, W, 3) uint8, RGB order
+    rgb: np.ndarray  # (H, W, 3) uint8, RGB order; (0, 0, 3) when the colour was not decoded
     depth: np.ndarray  # (H, W) float32 metres, 0.0 = no reading
     camera: CameraIntrinsics
+    #: (H, W) uint8 luminance from the decoder itself (a JPEG's own Y channel, decoded
+    #: without its colour: a third of the time); None: :attr:`grey` converts ``rgb``
+    luma: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
         """(H, W) bool: pixels with a depth reading."""
         return self.depth > 0
+
+    @property
+    def has_colour(self) -> bool:
+        """False when the reader decoded only the luminance (colour not needed: issue 13)."""
+        return bool(self.rgb.size)
+
+    @property
+    def grey(self) -> np.ndarray:
+        """(H, W) uint8 grey image for the tracker and the colour / depth sync: ``luma``
+        when the reader gave it, else ``rgb`` converted (ITU-R BT.601, OpenCV's weights).
+        The same reader gives the same grey whether or not it decoded the colour too."""
+        if self.luma is not None:
+            return self.luma
+        rgb = np.asarray(self.rgb)
+        if rgb.ndim == 2:
+            return rgb
+        import cv2  # here: frames.py is the package's types, imported by everything
+
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
 
 
 @dataclass(slots=True)

@@ -146,11 +146,10 @@ class Perception:
         if not self.cfg.pose.skip_repeated or before is None:
             return False
         return bool(
-            frame.rgb.shape == before.rgb.shape
-            and frame.depth.shape == before.depth.shape
+            frame.depth.shape == before.depth.shape
             and np.array_equal(frame.depth[::16, ::16], before.depth[::16, ::16])
             and np.array_equal(frame.depth, before.depth)
-            and np.array_equal(frame.rgb, before.rgb)
+            and np.array_equal(frame.grey, before.grey)
         )
 
     def track(self, frame: Frame) -> Tracked:

@@ -36,7 +36,7 @@ def _worker(
         for frame in frames:
             p = perception.perceive(frame)
             if not keep_rgb(frame.index):
-                p.frame = replace(p.frame, rgb=np.zeros((0, 0, 3), dtype=np.uint8))
+                p.frame = replace(p.frame, rgb=np.zeros((0, 0, 3), dtype=np.uint8), luma=None)
             queue.put(p)
         queue.put(_DONE)
     except BaseException as exc:  # report any failure to the parent, then stop

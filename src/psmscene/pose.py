@@ -348,8 +348,7 @@ class PoseTracker:
         return 2.0 if self.cfg.track_half_resolution else 1.0
 
     def _grey(self, frame: Frame) -> np.ndarray:
-        rgb = np.asarray(frame.rgb)
-        grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if rgb.ndim == 3 else rgb
+        grey = np.asarray(frame.grey)
         if grey.dtype != np.uint8:
             grey = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
         if self.cfg.track_half_resolution:

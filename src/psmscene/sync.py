@@ -73,10 +73,11 @@ def _edges(z: np.ndarray, jump: np.float32) -> np.ndarray:
     return edge
 
 
-def colour_gradient(rgb: np.ndarray) -> np.ndarray:
-    """(h, w) float32 gradient magnitude of the grey image on the half-resolution grid (the
-    grey image is subsampled before it is made float: a quarter of the conversion)."""
-    grey = rgb if rgb.ndim == 2 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+def colour_gradient(image: np.ndarray) -> np.ndarray:
+    """(h, w) float32 gradient magnitude of the grey image (``Frame.grey``, or an RGB image
+    converted) on the half-resolution grid (the grey image is subsampled before it is made
+    float: a quarter of the conversion)."""
+    grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     g = grey[::2, ::2].astype(np.float32)
     return cv2.magnitude(cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1))
 
@@ -160,7 +161,7 @@ def _emit(
     before = before if before is not None and before[0].camera == frame.camera else None
     after = after if after is not None and after[0].camera == frame.camera else None
     if before is not None and after is not None:
-        grad = colour_gradient(frame.rgb)
+        grad = colour_gradient(frame.grey)
         lag = votes.lag
         votes.add(vote([alignment(grad, x[1]) for x in (before, cur, after)]))
         if changes is not None and votes.lag != lag:

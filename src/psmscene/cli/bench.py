@@ -157,9 +157,10 @@ def bench_sequence(
     start = time.perf_counter()
     for i in range(n):
         t0 = clock()
-        frame = seq.read(i)
+        labels = i % label_every == 0
+        frame = seq.read(i, colour=labels and cfg.output.overlays)  # as `psmscene run` reads
         t1 = clock()
-        result = interp.step(frame, labels=i % label_every == 0)
+        result = interp.step(frame, labels=labels)
         t2 = clock()
         per_stage["decode"].append(t1 - t0)
         for k, v in result.timings.items():

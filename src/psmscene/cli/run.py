@@ -108,19 +108,26 @@ def _results(
     ``pipelined``; identical results); ``lag_changes`` collects the colour / depth pairing
     changes (psmscene.sync)."""
     every = cfg.output.label_every
-    frames: Iterator[Frame] = itertools.takewhile(lambda f: f.index < total, seq)
+    overlays = cfg.output.overlays
+
+    def colour(i: int) -> bool:
+        """Only the overlays, the video and the viewer show colour (issue 13)."""
+        return video or viz is not None or (overlays and i % every == 0)
+
+    frames: Iterator[Frame] = itertools.takewhile(
+        lambda f: f.index < total, seq.frames(colour=colour)
+    )
     frames = realign(frames, cfg.grid, lag_changes)
     if viz is not None:
         frames = viz.watch(frames)
     if pipelined:
         from psmscene.pipeline import run_pipelined
 
-        overlays = cfg.output.overlays
         return run_pipelined(
             frames,
             cfg,
             lambda i: i % every == 0,
-            keep_rgb=lambda i: video or (overlays and i % every == 0),
+            keep_rgb=colour,
         )
     interp = Interpreter(cfg)
     return interp, interp.run(frames, lambda f: f.index % every == 0)

@@ -231,7 +231,9 @@ def run(args: argparse.Namespace) -> int:
         bar.update(k - bar.n)
 
     with bar:
-        summary = track_frames(seq.frames(range(total), prefetch=2), cfg, progress)
+        summary = track_frames(
+            seq.frames(range(total), prefetch=2, colour=lambda _: False), cfg, progress
+        )
     write_outputs(out, summary)
     print(format_summary(summary, seq.groundtruth))
     print(f"wrote {out / 'trajectory.txt'} and {out / 'track.csv'}")

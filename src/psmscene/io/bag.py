@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,7 +43,7 @@ import numpy as np
 from psmscene.errors import ConfigError, InputError
 from psmscene.frames import CameraIntrinsics, Frame
 from psmscene.io.camera_file import resolve_camera
-from psmscene.io.sequence import PairedFrames, Unpaired, decode_color
+from psmscene.io.sequence import PairedFrames, Unpaired, decode_color, decode_luma, is_jpeg
 from psmscene.io.tum_lists import ASSOCIATION_MAX_DIFF, ListEntry, associate
 from psmscene.registration import DepthRegistration, check_rigid, quaternion_matrix, register_depth
 
@@ -173,12 +173,25 @@ class BagSequence(PairedFrames):
     def _decode(self, conn: Any, raw: bytes, depth: bool) -> np.ndarray:
         msg = _deserialize(self._reader, self.path, raw, conn.msgtype)
         if depth:
-            img = decode_depth_msg(msg, conn.msgtype, self.depth_unit, self.path, conn.topic)
-        else:
-            img = decode_color_msg(msg, conn.msgtype, self.path, conn.topic)
-        return img
+            return decode_depth_msg(msg, conn.msgtype, self.depth_unit, self.path, conn.topic)
+        return decode_color_msg(msg, conn.msgtype, self.path, conn.topic)
 
-    def _frame(self, pair: BagPair, rgb: np.ndarray, depth: np.ndarray) -> Frame:
+    def _colour(self, conn: Any, raw: bytes) -> tuple[np.ndarray, np.ndarray | None]:
+        """(rgb, luma): a JPEG-compressed colour message also gives its own luminance, as a
+        JPEG file of a folder does (``Frame.luma``), so both give the method the same grey."""
+        msg = _deserialize(self._reader, self.path, raw, conn.msgtype)
+        rgb = decode_color_msg(msg, conn.msgtype, self.path, conn.topic)
+        luma = None
+        if conn.msgtype == COMPRESSED:
+            data = np.asarray(msg.data, dtype=np.uint8)
+            if is_jpeg(data):
+                luma = decode_luma(data, Path(f"{self.path}:{conn.topic}"))
+        return rgb, luma
+
+    def _frame(
+        self, pair: BagPair, colour: tuple[np.ndarray, np.ndarray | None], depth: np.ndarray
+    ) -> Frame:
+        rgb, luma = colour
         c = self.camera
         if rgb.shape[:2] != (c.height, c.width):
             raise InputError(
@@ -194,6 +207,7 @@ class BagSequence(PairedFrames):
             rgb=rgb,
             depth=depth,
             camera=c,
+            luma=luma,
         )
 
     def _registered(self, depth: np.ndarray) -> np.ndarray:
@@ -220,9 +234,9 @@ class BagSequence(PairedFrames):
         """Decode pair i into a Frame; a bad message is an InputError."""
         pair = self.pairs[i]
         c, raw = self._raw_at(self.topics.rgb, pair.rgb_time)
-        rgb = self._decode(c, raw, depth=False)
+        colour = self._colour(c, raw)
         c, raw = self._raw_at(self.topics.depth, pair.depth_time)
-        return self._frame(pair, rgb, self._decode(c, raw, depth=True))
+        return self._frame(pair, colour, self._decode(c, raw, depth=True))
 
     def read_depth(self, i: int) -> np.ndarray:
         """Depth of pair i only (registered to colour when the bag needs it)."""
@@ -230,10 +244,16 @@ class BagSequence(PairedFrames):
         c, raw = self._raw_at(self.topics.depth, pair.depth_time)
         return self._registered(self._decode(c, raw, depth=True))
 
-    def frames(self, indices: Iterable[int] | None = None, prefetch: int = 0) -> Iterator[Frame]:
+    def frames(
+        self,
+        indices: Iterable[int] | None = None,
+        prefetch: int = 0,
+        colour: Callable[[int], bool] | None = None,
+    ) -> Iterator[Frame]:
         """Yield the Frames of ``indices`` (default all, in order) in one pass through the bag;
-        an unreadable frame is skipped with a warning and counted in :attr:`skipped`."""
-        del prefetch  # one sequential pass; decoding is cheap next to reading the bag
+        an unreadable frame is skipped with a warning and counted in :attr:`skipped`. Every
+        frame comes with its colour (``colour`` is accepted for the FrameSource protocol)."""
+        del prefetch, colour  # one sequential pass; decoding is cheap next to reading the bag
         wanted = list(range(len(self.pairs))) if indices is None else [int(i) for i in indices]
         if indices is not None and wanted != sorted(wanted):
             for i in wanted:
@@ -263,7 +283,7 @@ class BagSequence(PairedFrames):
                     try:
                         frame = self._frame(
                             self.pairs[i],
-                            self._decode(*parts["c"], depth=False),
+                            self._colour(*parts["c"]),
                             self._decode(*parts["d"], depth=True),
                         )
                     except InputError as exc:

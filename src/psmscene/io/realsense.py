@@ -11,7 +11,7 @@ are read by :mod:`psmscene.io.bag` instead.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -95,8 +95,13 @@ class RealSenseSource:
     def read_depth(self, i: int) -> np.ndarray:
         raise InputError(self.path, "a live camera cannot be read at random")
 
-    def frames(self, indices: Iterable[int] | None = None, prefetch: int = 0) -> Iterator[Frame]:
-        del indices, prefetch
+    def frames(
+        self,
+        indices: Iterable[int] | None = None,
+        prefetch: int = 0,
+        colour: Callable[[int], bool] | None = None,
+    ) -> Iterator[Frame]:
+        del indices, prefetch, colour  # a live camera delivers decoded colour
         return iter(self)
 
     def __iter__(self) -> Iterator[Frame]:

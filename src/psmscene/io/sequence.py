@@ -32,6 +32,12 @@ Conversions (frames.py conventions):
 * ``Frame.rgb`` is uint8 (H, W, 3) in RGB order: converted from OpenCV's BGR by the
   decoder; grayscale images become 3 equal channels, alpha is dropped, 16-bit colour is
   reduced to 8 bits.
+* ``Frame.luma`` of a JPEG colour image is the file's own luminance (Y) channel, decoded
+  without the colour; ``Frame.grey`` (what the tracker and the colour / depth sync see) is
+  it. ``read(i, colour=False)`` skips the colour itself (``Frame.rgb`` is
+  :data:`NO_COLOUR`): about a third of the decoding time of a 640x480 JPEG; ``psmscene
+  run`` decodes colour only for the frames it shows (issue 13). A PNG's colour is always
+  decoded and its grey converted from it.
 
 Images are read with ``np.fromfile`` + ``cv2.imdecode`` (robust to non-ASCII paths). While
 decoding, the C-level stderr is silenced: libpng and libjpeg print their own messages on
@@ -46,7 +52,7 @@ import stat
 import sys
 import threading
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -191,6 +197,27 @@ def decode_color(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray
     return img
 
 
+#: ``Frame.rgb`` of a frame read without its colour (only the luminance was decoded)
+NO_COLOUR = np.zeros((0, 0, 3), dtype=np.uint8)
+NO_COLOUR.setflags(write=False)
+
+
+def is_jpeg(data: np.ndarray) -> bool:
+    """The bytes start as a JPEG does."""
+    return data[:3].tobytes() == _JPEG_MAGIC
+
+
+def decode_luma(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
+    """Encoded JPEG bytes -> (H, W) uint8 luminance: the file's own Y channel, decoded
+    without its colour (no chroma upsampling, no colour conversion: about a third of the
+    time of :func:`decode_color` at 640x480); failure is an InputError."""
+    with _quiet_stderr() if quiet else _nullcontext():
+        img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise _undecodable(path, data)
+    return img
+
+
 def decode_depth_raw(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
     """Encoded depth PNG bytes -> (H, W) uint16 raw units; anything else is an InputError."""
     with _quiet_stderr() if quiet else _nullcontext():
@@ -212,6 +239,10 @@ def decode_depth_raw(data: np.ndarray, path: Path, quiet: bool = True) -> np.nda
 def depth_to_metres(raw: np.ndarray, depth_scale: float) -> np.ndarray:
     """Raw depth units -> float32 metres; raw 0 stays 0.0 (no reading)."""
     return np.multiply(raw, np.float32(1.0 / depth_scale), dtype=np.float32)
+
+
+def _always(_: int) -> bool:
+    return True
 
 
 @contextmanager
@@ -321,16 +352,30 @@ class RGBDSequence(PairedFrames):
             raise IndexError(f"frame {i} out of range for a sequence of {len(self.pairs)}")
         return self.pairs[i]
 
-    def _color(self, pair: FramePair, quiet: bool = True) -> np.ndarray:
-        rgb = decode_color(read_image_bytes(pair.rgb_path), pair.rgb_path, quiet)
+    def _color(
+        self, pair: FramePair, quiet: bool = True, colour: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(rgb, luma) of the pair's colour file. A JPEG's luminance is always its own Y
+        channel (``Frame.luma``), whether or not the colour is decoded too, so the grey
+        image the method sees does not depend on ``colour``; without ``colour`` a JPEG's
+        rgb is :data:`NO_COLOUR`. Other formats decode in colour."""
+        data = read_image_bytes(pair.rgb_path)
+        luma = decode_luma(data, pair.rgb_path, quiet) if is_jpeg(data) else None
+        if colour or luma is None:
+            rgb = decode_color(data, pair.rgb_path, quiet)
+            if luma is not None and luma.shape != rgb.shape[:2]:  # pragma: no cover - libjpeg
+                raise InputError(pair.rgb_path, "corrupt JPEG (grey and colour sizes differ)")
+        else:
+            rgb = NO_COLOUR
+        img = rgb if luma is None else luma
         c = self.camera
-        if rgb.shape[0] != c.height or rgb.shape[1] != c.width:
+        if img.shape[0] != c.height or img.shape[1] != c.width:
             raise InputError(
                 pair.rgb_path,
-                f"image is {_size(rgb)} but the camera ({self.camera_source}) is "
+                f"image is {_size(img)} but the camera ({self.camera_source}) is "
                 f"{c.width}x{c.height}",
             )
-        return rgb
+        return rgb, luma
 
     def _depth_raw(self, pair: FramePair, quiet: bool = True) -> np.ndarray:
         return decode_depth_raw(read_image_bytes(pair.depth_path), pair.depth_path, quiet)
@@ -348,16 +393,19 @@ class RGBDSequence(PairedFrames):
             )
         return depth_to_metres(raw, c.depth_scale)
 
-    def read(self, i: int, *, quiet: bool = True) -> Frame:
-        """Decode pair i into a Frame; an unreadable or inconsistent image is an InputError."""
+    def read(self, i: int, *, quiet: bool = True, colour: bool = True) -> Frame:
+        """Decode pair i into a Frame; an unreadable or inconsistent image is an InputError.
+        ``colour=False``: a JPEG's colour is not decoded (``Frame.rgb`` is
+        :data:`NO_COLOUR`; ``Frame.grey`` is the same either way)."""
         pair = self._pair(i)
-        rgb = self._color(pair, quiet)
+        rgb, luma = self._color(pair, quiet, colour)
         raw = self._depth_raw(pair, quiet)
-        if raw.shape != rgb.shape[:2]:
+        img = rgb if luma is None else luma
+        if raw.shape != img.shape[:2]:
             raise InputError(
                 pair.depth_path,
                 f"depth image is {_size(raw)} but its colour image "
-                f"{pair.rgb_path.name} is {_size(rgb)}",
+                f"{pair.rgb_path.name} is {_size(img)}",
             )
         return Frame(
             index=pair.index,
@@ -366,23 +414,31 @@ class RGBDSequence(PairedFrames):
             rgb=rgb,
             depth=depth_to_metres(raw, self.camera.depth_scale),
             camera=self.camera,
+            luma=luma,
         )
 
-    def frames(self, indices: Iterable[int] | None = None, prefetch: int = 0) -> Iterator[Frame]:
+    def frames(
+        self,
+        indices: Iterable[int] | None = None,
+        prefetch: int = 0,
+        colour: Callable[[int], bool] | None = None,
+    ) -> Iterator[Frame]:
         """Yield the Frames of ``indices`` (default: all, in order), decoding lazily.
 
         An unreadable frame is skipped with a warning and counted in :attr:`skipped`; if
         none of the requested frames could be read, an InputError ends the iteration.
         ``prefetch > 0`` decodes up to that many frames ahead on one background thread
         (OpenCV releases the GIL), overlapping decoding with the caller's work; decoder
-        messages on corrupt files are then not silenced.
+        messages on corrupt files are then not silenced. ``colour(index)`` (default:
+        always) says which frames need their colour decoded (:meth:`read`).
         """
         order = list(range(len(self.pairs))) if indices is None else [int(i) for i in indices]
+        want = colour if colour is not None else _always
         read_any = False
         if prefetch <= 0:
             for i in order:
                 try:
-                    frame = self.read(i)
+                    frame = self.read(i, colour=want(i))
                 except InputError as exc:
                     self._skip(i, exc)
                     continue
@@ -395,7 +451,7 @@ class RGBDSequence(PairedFrames):
 
                 def submit_next() -> None:
                     for j in todo:
-                        pending.append((j, pool.submit(self.read, j, quiet=False)))
+                        pending.append((j, pool.submit(self.read, j, quiet=False, colour=want(j))))
                         return
 
                 try:

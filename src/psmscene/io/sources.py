@@ -14,7 +14,7 @@ the input (:class:`FrameSource`: ``len``, ``read(i)``, ``read_depth(i)``, iterat
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -42,7 +42,10 @@ class FrameSource(Protocol):
     def read(self, i: int) -> Frame: ...
     def read_depth(self, i: int) -> np.ndarray: ...
     def frames(
-        self, indices: Iterable[int] | None = None, prefetch: int = 0
+        self,
+        indices: Iterable[int] | None = None,
+        prefetch: int = 0,
+        colour: Callable[[int], bool] | None = None,
     ) -> Iterator[Frame]: ...
 
     @property
@@ -87,8 +90,8 @@ class RegisteredSequence(RGBDSequence):
             )
         return register_depth(depth, self.registration)
 
-    def read(self, i: int, *, quiet: bool = True) -> Frame:
-        frame = super().read(i, quiet=quiet)
+    def read(self, i: int, *, quiet: bool = True, colour: bool = True) -> Frame:
+        frame = super().read(i, quiet=quiet, colour=colour)
         frame.depth = self._registered(frame.depth, i)
         return frame
 
