@@ -3,8 +3,10 @@
     PYTHONPATH=src /work/venv/bin/python benchmarks/bench_io.py [SEQ] [--frames N]
 
 Prints median milliseconds per frame (page cache warm: one untimed pass first) for:
-the file reads, colour decode (to RGB), depth decode, depth conversion to metres, and
-``RGBDSequence.read`` end to end; then ``open_sequence`` and a whole iteration with and
+the file reads, colour decode (to RGB), a JPEG's luminance alone (``Frame.luma``), depth
+decode, depth conversion to metres, and ``RGBDSequence.read`` end to end, with and without
+the colour (``colour=False``: what ``psmscene run`` reads for a frame it does not show);
+then ``open_sequence`` and a whole iteration with and
 without ``prefetch`` while the caller does ~20 ms of OpenCV work per frame.
 ``cv2.setNumThreads(1)``: the figures are for one core.
 """
@@ -21,6 +23,7 @@ import numpy as np
 from psmscene.io.sequence import (
     decode_color,
     decode_depth_raw,
+    decode_luma,
     depth_to_metres,
     open_sequence,
     read_image_bytes,
@@ -79,6 +82,12 @@ def main() -> None:
             median_ms(lambda i: decode_color(rgb_bytes[i], seq.pairs[i].rgb_path), idx),
         ),
         (
+            "JPEG luminance only",
+            median_ms(lambda i: decode_luma(rgb_bytes[i], seq.pairs[i].rgb_path), idx)
+            if rgb_bytes[idx[0]][:3].tobytes() == b"\xff\xd8\xff"
+            else float("nan"),
+        ),
+        (
             "depth decode (uint16)",
             median_ms(lambda i: decode_depth_raw(depth_bytes[i], seq.pairs[i].depth_path), idx),
         ),
@@ -87,6 +96,7 @@ def main() -> None:
             median_ms(lambda i: depth_to_metres(raws[i], cam.depth_scale), idx),
         ),
         ("RGBDSequence.read (all)", median_ms(seq.read, idx)),
+        ("RGBDSequence.read, colour=False", median_ms(lambda i: seq.read(i, colour=False), idx)),
     ]
     print(f"{args.seq}: {len(seq)} frames, {cam.width}x{cam.height}, timing {len(idx)} frames")
     print(f"open_sequence (lists, file checks, camera, first frame): {1e3 * t_open:.1f} ms")
