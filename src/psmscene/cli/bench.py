@@ -32,7 +32,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from psmscene.cli.common import add_config_option, command_parser, load_config  # noqa: E402
+from psmscene.cli.common import (  # noqa: E402
+    add_config_option,
+    command_parser,
+    load_config,
+    require_at_least,
+)
 
 SCENES = ("corner", "lab", "corridor", "intersection", "empty_room")
 STAGES = ("decode", "backproject", "ground", "pose", "features", "hypotheses", "labels")
@@ -68,6 +73,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="store_true",
         help="skip the whole-process timing of `psmscene run` (a child process per sequence)",
     )
+    p.add_argument(
+        "--process-runs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="whole-process runs per sequence; the median is reported with the range "
+        "(a shared machine's speed drifts by 20-40 %% between runs)",
+    )
     return p
 
 
@@ -98,36 +111,51 @@ def one_thread() -> str:
 
 
 def bench_process(
-    path: Path, frames: int | None, label_every: int, config: Path | None
+    path: Path, frames: int | None, label_every: int, config: Path | None, runs: int = 1
 ) -> dict[str, Any]:
     """Wall-clock seconds and frames per second of the whole ``psmscene run`` process on
     ``path`` (start-up, decoding, every output written), in a child on this process's
-    cores; also the child's CPU seconds (user + system)."""
+    cores; also the child's CPU seconds (user + system). With ``runs`` > 1 the figures
+    are the medians of that many runs, and ``wall_s_runs`` holds each run's wall time."""
     import subprocess
     import sys
     import tempfile
+
+    import numpy as np
 
     from psmscene.io.sequence import open_sequence
 
     n = len(open_sequence(path))
     n = n if frames is None else min(frames, n)
-    with tempfile.TemporaryDirectory(prefix="psmscene-bench-") as tmp:
-        cmd = [sys.executable, "-m", "psmscene", "run", str(path), "--out", tmp, "--quiet"]
-        cmd += ["--label-every", str(label_every)]
-        if frames is not None:
-            cmd += ["--max-frames", str(frames)]
-        if config is not None:
-            cmd += ["--config", str(config)]
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        start = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        elapsed = time.perf_counter() - start
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        lines = proc.stderr.strip().splitlines()
-        return {"error": lines[-1] if lines else f"exit code {proc.returncode}"}
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"frames": n, "wall_s": elapsed, "cpu_s": cpu, "fps": n / elapsed}
+    walls: list[float] = []
+    cpus: list[float] = []
+    for _ in range(max(1, runs)):
+        with tempfile.TemporaryDirectory(prefix="psmscene-bench-") as tmp:
+            cmd = [sys.executable, "-m", "psmscene", "run", str(path), "--out", tmp, "--quiet"]
+            cmd += ["--label-every", str(label_every)]
+            if frames is not None:
+                cmd += ["--max-frames", str(frames)]
+            if config is not None:
+                cmd += ["--config", str(config)]
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            start = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            elapsed = time.perf_counter() - start
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            lines = proc.stderr.strip().splitlines()
+            return {"error": lines[-1] if lines else f"exit code {proc.returncode}"}
+        walls.append(elapsed)
+        cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+    wall = float(np.median(walls))
+    return {
+        "frames": n,
+        "wall_s": wall,
+        "cpu_s": float(np.median(cpus)),
+        "fps": n / wall,
+        "runs": len(walls),
+        "wall_s_runs": walls,
+    }
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -225,6 +253,7 @@ def machine() -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    require_at_least("--process-runs", args.process_runs, 1)
     core = None if args.no_pin else pin_one_core()
     threads = one_thread()
     where = "not pinned" if core is None else f"pinned to core {core}"
@@ -251,13 +280,21 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"  median ms: {line}  (labels amortised {st['labels']['per_frame_ms']:.1f})")
         if not args.no_process:
-            r["process"] = pr = bench_process(path, args.frames, args.label_every, args.config)
+            r["process"] = pr = bench_process(
+                path, args.frames, args.label_every, args.config, args.process_runs
+            )
             if "error" in pr:
                 print(f"  whole process: psmscene run failed: {pr['error']}")
             else:
+                spread = (
+                    f", median of {pr['runs']} runs ({min(pr['wall_s_runs']):.2f}-"
+                    f"{max(pr['wall_s_runs']):.2f} s)"
+                    if pr["runs"] > 1
+                    else ""
+                )
                 print(
                     f"  whole process: psmscene run {pr['frames']} frames in {pr['wall_s']:.2f} s "
-                    f"wall ({pr['fps']:.1f} fps), {pr['cpu_s']:.2f} s CPU"
+                    f"wall ({pr['fps']:.1f} fps), {pr['cpu_s']:.2f} s CPU{spread}"
                 )
         if args.pipelined:
             r["pipelined"] = bench_pipelined(path, cfg, args.frames, args.label_every)
