@@ -94,6 +94,16 @@ class _Filter:
         return normal_from_pitch_roll(self.pitch, self.roll)
 
 
+def _grid(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (h, w, 3) float32 working-grid points as given (contiguous), their (h*w, 3)
+    rows and the (h*w,) rows with a reading."""
+    pts = np.ascontiguousarray(points, dtype=np.float32)
+    if pts.ndim != 3 or pts.shape[2] != 3:
+        raise ValueError(f"points must be (h, w, 3), got {pts.shape}")
+    flat = pts.reshape(-1, 3)
+    return pts, flat, flat[:, 2] > 0
+
+
 class GroundEstimator:
     """Ground plane of each frame of a sequence, with the temporal filter as explicit state.
 
@@ -148,12 +158,8 @@ class GroundEstimator:
         cfg = self.cfg
         if points is None:
             points = backproject(frame.depth, frame.camera, self.stride)
-        pts = np.ascontiguousarray(points, dtype=np.float32)
-        if pts.ndim != 3 or pts.shape[2] != 3:
-            raise ValueError(f"points must be (h, w, 3), got {pts.shape}")
+        pts, flat, valid = _grid(points)
         shape = pts.shape[:2]
-        flat = pts.reshape(-1, 3)
-        valid = flat[:, 2] > 0
         n_valid = int(np.count_nonzero(valid))
         slope = self._slope(flat[:, 2], valid)
 
@@ -178,9 +184,7 @@ class GroundEstimator:
         plane wins, module doc 3); None when there is none. The filter and the random stream
         of :meth:`estimate` are left as they were (a separate stream, seeded alike), so a
         frame measured afresh changes nothing unless its caller acts on the result."""
-        pts = np.ascontiguousarray(points, dtype=np.float32)
-        flat = pts.reshape(-1, 3)
-        valid = flat[:, 2] > 0
+        pts, flat, valid = _grid(points)
         if int(np.count_nonzero(valid)) < self.cfg.ransac_min_points:
             return None
         saved = self._filter, self._rng

@@ -182,7 +182,10 @@ class Perception:
             # the last frame's pose is the new view's origin (where the camera was last known)
             origin = self._last_tracked.pose.pose if self._last_tracked else None
             self.ground.reset()
-            located = self.locate(frame)
+            t3 = self.clock()
+            ground = self.ground.estimate(located.frame, located.points)  # as a first frame
+            timings = {**located.timings, "ground": located.timings["ground"] + self.clock() - t3}
+            located = replace(located, ground=ground, timings=timings)
             self.pose.reset(origin)
             pose = self.pose.track(located.frame, located.ground, located.points, excess)
         timings = dict(located.timings)

@@ -102,22 +102,19 @@ class HypothesisFilter:
     def __init__(self, params: FilterParams) -> None:
         self.params = params
         self.ids = IdSource()
-        self.hypotheses: list[PSMHypothesis] = []
         self.clock = 0  # frame periods of the stream so far (FrameClock: lost frames count)
-        self.last_generation = -(10**9)  # the clock at the last generation
-        self._weight = 1.0  # this frame's weight in the Bayesian update (step)
-        self.map: PSMHypothesis = _empty_hypothesis(self.ids, 0)
-        self._wanted = False  # the last frame asked for generation (a long feature unexplained)
+        self.restart(0)
 
     def restart(self, frame_index: int) -> None:
         """Forget the hypotheses: the next frame starts the set again, as the first frame
-        did (a new view, :attr:`psmscene.perceive.Percept.new_view`). Ids go on from where
-        they were, so no id of the new view names a wall of the old one."""
-        self.hypotheses = []
-        self.last_generation = -(10**9)
-        self._weight = 1.0
-        self.map = _empty_hypothesis(self.ids, frame_index)
-        self._wanted = False
+        did (a new view, :attr:`psmscene.perceive.Percept.new_view`; the constructor starts
+        here too). Ids go on from where they were, so no id of the new view names a wall of
+        the old one."""
+        self.hypotheses: list[PSMHypothesis] = []
+        self.last_generation = -(10**9)  # the clock at the last generation
+        self._weight = 1.0  # this frame's weight in the Bayesian update (step)
+        self.map: PSMHypothesis = _empty_hypothesis(self.ids, frame_index)
+        self._wanted = False  # the last frame asked for generation (a long feature unexplained)
 
     @classmethod
     def from_config(cls, cfg: Config) -> HypothesisFilter:
