@@ -81,3 +81,20 @@ def test_a_wall_seen_down_a_side_corridor_is_modelled_from_the_start(tmp_path: P
     row = next(r for r in walls_in_view(seq, out) if r.frame == 10 and r.wall == 103)
     assert row.pixels >= 0.1 * 640 * 480
     assert row.share >= 0.9, row
+
+
+@pytest.mark.slow
+def test_a_wall_is_not_painted_on_across_the_open_floor(tmp_path: Path) -> None:
+    """Development corridor-45: a wall's indefinite end was painted on (project_model's
+    extension) over a round pillar in front of the corridor wall and across the open floor,
+    so the corridor wall behind it took the wrong wall's label. The extension now stops at
+    the first wall its line meets and skips floor seen open on both sides of its line
+    (``output.extension_limits``, psm.extension); without that it fails the floor."""
+    seq = cached_random_scene(45, "corridor", FRAMES)
+    plane, scene = _score("corridor", 45, tmp_path)
+    assert plane >= FLOOR and scene >= FLOOR, (plane, scene)
+    config = tmp_path / "off.toml"
+    config.write_text("[output]\nextension_limits = false\n")
+    out = tmp_path / "off"
+    assert main(["run", str(seq), "--out", str(out), "--quiet", "--config", str(config)]) == 0
+    assert json.loads((out / "metrics.json").read_text())["plane_accuracy"] < FLOOR

@@ -151,6 +151,41 @@ def test_extension_leaves_the_floor_past_its_foot_to_the_floor() -> None:
     assert ((proj.labels == WALL_BASE + 5) & ~segment)[:, 320].sum() > 100
 
 
+def test_extension_stops_at_the_wall_it_meets_and_skips_open_floor() -> None:
+    """With ``extensions`` (psm.extension), the indefinite end of the wall x = 3 (at y = 1)
+    is painted on over the clutter in front of it only as far as a wall its line meets (at
+    y = 0.5 here: left of image column 225, where y / x = 0.5 / 3 is seen), and nowhere over
+    floor seen open on both sides of its line."""
+    from psmscene.psm.extension import WallExtensions
+    from psmscene.psm.model import Endpoint, WallSegment
+
+    t = _camera()
+    w = Wall.through(5, np.array([3.0, 1.0]), np.array([3.0, 6.0]))
+    seg = w.segments[0]
+    w.segments = [WallSegment(Endpoint(seg.start.t, EndpointType.INDEFINITE), seg.end)]
+    h = PSMHypothesis(0, [w])
+    clutter = Wall.through(9, np.array([2.5, -9.0]), np.array([2.5, 9.0]))
+    front = project_model(PSMHypothesis(0, [clutter]), t, CAM).depth
+    seen = np.where(np.isfinite(front), front, 0.0).astype(np.float32)
+    segment = project_model(h, t, CAM).labels == WALL_BASE + 5
+
+    def painted(extensions: WallExtensions | None) -> np.ndarray:
+        proj = project_model(h, t, CAM, observed_depth=seen, margin=0.1, extensions=extensions)
+        return (proj.labels == WALL_BASE + 5) & ~segment
+
+    free = painted(None)
+    assert free.any(axis=0)[600:].all()  # on across the whole image to the right
+    t_meet = -math.sin(w.alpha) * 3.0 + math.cos(w.alpha) * 0.5  # along-line y = 0.5
+    stopped = painted(WallExtensions(stops={5: (t_meet, math.inf)}))
+    cols = np.flatnonzero(stopped.any(axis=0))
+    assert len(cols) > 50 and cols.max() <= 225 and (stopped <= free).all()
+    t_end = w.segments[0].start.t
+    assert not painted(WallExtensions(open_spans={5: [(t_end - 20.0, t_end)]})).any()
+    # open only from 1.5 m past the end on: the first 1.5 m (to y = -0.5) stay painted
+    part = painted(WallExtensions(open_spans={5: [(t_end - 20.0, t_end - 1.5)]}))
+    assert part.any() and (part <= free).all() and part.sum() < free.sum()
+
+
 def _project_model_arrays(h, world_from_camera, camera, stride=1, observed_depth=None, margin=0.1):
     """The array formulation project_model had before its numba kernel (the reference)."""
     from psmscene.camera import cached_pixel_rays

@@ -734,6 +734,12 @@ class OutputConfig:
     ceiling_detections: int = param(
         3, "frames", "frames that must have found the ceiling before it is labelled"
     )
+    extension_limits: bool = param(
+        True,
+        "",
+        "a wall painted past an indefinite end stops at the first wall it meets and skips "
+        "floor seen open on both sides of its line (psm.extension)",
+    )
     passage_depth: float = param(
         1.0,
         "m",

@@ -30,6 +30,7 @@ from psmscene.frames import (
 from psmscene.noise import smoothed_depth
 from psmscene.perceive import Percept, Perception
 from psmscene.psm.ceiling import CeilingEstimate
+from psmscene.psm.extension import wall_extensions
 from psmscene.psm.filter import FilterStep, HypothesisFilter
 from psmscene.psm.floormap import FloorMap
 from psmscene.psm.freespace import FreeSpaceProfile
@@ -268,6 +269,9 @@ class Interpreter:
             observed_depth=depth,
             margin=self.cfg.output.clutter_margin,
             wall_ids=result.wall_ids,
+            extensions=wall_extensions(result.model, self.floor, self.cfg.freespace.floor_offset)
+            if self.cfg.output.extension_limits
+            else None,
         )
         v_ok, c_ok = self._explained(result)
         return label_images(

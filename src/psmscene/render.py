@@ -29,6 +29,7 @@ from psmscene.frames import (
     PixelKind,
 )
 from psmscene.jit import nb
+from psmscene.psm.extension import WallExtensions
 from psmscene.psm.model import EndpointType, PSMHypothesis
 
 
@@ -56,6 +57,7 @@ def project_model(
     observed_depth: np.ndarray | None = None,
     margin: float = 0.1,
     wall_ids: dict[int, int] | None = None,
+    extensions: WallExtensions | None = None,
 ) -> ModelProjection:
     """Ray-cast the ground and the walls of ``h`` for every pixel of the (strided) image.
     Wall k is painted ``WALL_BASE + wall_ids[k]`` (the output id, psm.labelids), or
@@ -67,6 +69,8 @@ def project_model(
     there), not behind it (the camera sees past the wall's end), and is nearer to it than
     to the surface the ray meets behind it (the floor just past the extension's foot stays
     floor: with only the margin, it was a thin band of wall across the floor).
+    ``extensions`` (:func:`psmscene.psm.extension.wall_extensions`) stops an extension at
+    the first wall its line meets and skips the stretches over floor seen open.
 
     One pass over the pixels (numba, :func:`_cast_rays`), in float32 as NumPy would compute
     the same expressions (bit-identical to the array formulation it replaced).
@@ -87,7 +91,15 @@ def project_model(
     ext = np.zeros((nw, 2), dtype=np.bool_)
     ext_t = np.zeros((nw, 2), dtype=np.float64)
     ext_weak = np.zeros((nw, 2), dtype=np.bool_)
+    ext_stop = np.empty((nw, 2), dtype=np.float64)
+    ext_stop[:, 0], ext_stop[:, 1] = -np.inf, np.inf
+    open_start = np.zeros(nw + 1, dtype=np.int64)
+    spans: list[tuple[float, float]] = []
     for k, w in enumerate(h.walls):
+        if extensions is not None:
+            ext_stop[k] = extensions.stops.get(w.id, (-np.inf, np.inf))
+            spans.extend(extensions.open_spans.get(w.id, ()))
+        open_start[k + 1] = len(spans)
         ca, sa = math.cos(w.alpha), math.sin(w.alpha)
         trig[k] = ca, sa
         num[k, 0] = np.float32(w.d - (ca * o[0] + sa * o[1]))
@@ -101,6 +113,7 @@ def project_model(
         ext[k] = first.type is EndpointType.INDEFINITE, last.type is EndpointType.INDEFINITE
         ext_t[k] = first.t, last.t
         ext_weak[k] = _weak(first.t), _weak(last.t)
+    open_t = np.array(spans, dtype=np.float64).reshape(-1, 2)
     seg_t = np.array(bounds, dtype=np.float64).reshape(-1, 2)
     seg_weak = np.array(weak, dtype=np.bool_).reshape(-1, 2)
     shape = rx.shape
@@ -124,6 +137,9 @@ def project_model(
         ext,
         ext_t,
         ext_weak,
+        ext_stop,
+        open_start,
+        open_t,
         extend,
         z_obs,
         np.float32(margin) if _weak(margin) else np.float32(0),
@@ -161,6 +177,9 @@ def _cast_rays(
     ext: np.ndarray,
     ext_t: np.ndarray,
     ext_weak: np.ndarray,
+    ext_stop: np.ndarray,
+    open_start: np.ndarray,
+    open_t: np.ndarray,
     extend: bool,
     z_obs: np.ndarray,
     margin32: np.float32,
@@ -225,9 +244,20 @@ def _cast_rays(
                         close = np.float64(zo) <= np.float64(tw) + margin64
                     # and nearer to the extension than to the surface behind it: a floor
                     # point just past the extension's foot is floor, not a band of wall
-                    if close and (zo - tw) < (b - zo):
-                        b = tw
-                        lab = label[k]
+                    if not (close and (zo - tw) < (b - zo)):
+                        continue
+                    # short of the end's stop and not over floor seen open
+                    if along < ext_stop[k, 0] or along > ext_stop[k, 1]:
+                        continue
+                    seen_open = False
+                    for j in range(open_start[k], open_start[k + 1]):
+                        if open_t[j, 0] <= along <= open_t[j, 1]:
+                            seen_open = True
+                            break
+                    if seen_open:
+                        continue
+                    b = tw
+                    lab = label[k]
             best[v, u] = b
             labels[v, u] = lab
 

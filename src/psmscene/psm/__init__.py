@@ -6,6 +6,7 @@
 * :mod:`psmscene.psm.likelihood` -- equations 4-8, the Bayesian update, normalisation, pruning;
 * :mod:`psmscene.psm.freespace` -- a frame's observed free space (physical validity, II-F);
 * :mod:`psmscene.psm.floormap` -- the floor seen so far, over all frames;
+* :mod:`psmscene.psm.extension` -- how far a wall is painted past its indefinite ends;
 * :mod:`psmscene.psm.generate` -- wall candidates, simple hypotheses, children, repairs (II-F);
 * :mod:`psmscene.psm.refine` -- the EKF of walls and occluding endpoints (II-E);
 * :mod:`psmscene.psm.filter` -- the per-frame loop over the hypothesis set (II-E-G).
