@@ -71,3 +71,44 @@ def test_open_cells_make_merged_spans_past_each_end() -> None:
         math.isclose(a, c) and math.isclose(b, d)
         for (a, b), (c, d) in zip(spans, want, strict=True)
     )
+
+
+def test_stops_agree_with_segment_intersection_at_any_orientation() -> None:
+    """The stop of each indefinite end is the nearest crossing, past that end, of its line
+    with another wall's segment, found here by solving the two segments' equations."""
+    from psmscene.geometry import point_on_line
+
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        walls = [
+            Wall.through(
+                k,
+                rng.uniform(-5, 5, 2),
+                rng.uniform(-5, 5, 2),
+                EndpointType.INDEFINITE,
+                EndpointType.INDEFINITE,
+            )
+            for k in range(4)
+        ]
+        stops = extension_stops(PSMHypothesis(0, walls))
+        for w in walls:
+            t_lo, t_hi = w.segments[0].start.t, w.segments[-1].end.t
+            p0, p1 = point_on_line(w.alpha, w.d, np.array([t_lo, t_hi]))
+            u = (p1 - p0) / np.linalg.norm(p1 - p0)
+            want = [-math.inf, math.inf]
+            for o in walls:
+                if o is w:
+                    continue
+                q0, q1 = point_on_line(
+                    o.alpha, o.d, np.array([o.segments[0].start.t, o.segments[0].end.t])
+                )
+                a = np.column_stack([u, q0 - q1])
+                if abs(np.linalg.det(a)) < 1e-12:
+                    continue
+                s, r = np.linalg.solve(a, q0 - p0)
+                if 0.0 <= r <= 1.0 and t_lo + s < t_lo:
+                    want[0] = max(want[0], t_lo + s)
+                elif 0.0 <= r <= 1.0 and t_lo + s > t_hi:
+                    want[1] = min(want[1], t_lo + s)
+            for got, expected in zip(stops[w.id], want, strict=True):
+                assert got == expected or math.isclose(got, expected, abs_tol=1e-6)
