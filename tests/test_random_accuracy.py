@@ -98,3 +98,21 @@ def test_a_wall_is_not_painted_on_across_the_open_floor(tmp_path: Path) -> None:
     out = tmp_path / "off"
     assert main(["run", str(seq), "--out", str(out), "--quiet", "--config", str(config)]) == 0
     assert json.loads((out / "metrics.json").read_text())["plane_accuracy"] < FLOOR
+
+
+@pytest.mark.slow
+def test_the_two_walls_either_side_of_a_passage_are_two_from_the_start(tmp_path: Path) -> None:
+    """Development junction-5: the far faces either side of the junction's passage stand on
+    one line. Before the walls behind them are seen a metre deep, they were one wall with
+    an opening, so the one-to-one wall matching of the scores (and of the truth, which has
+    two walls there, as the independent renderer's has) found one of them wrong. With
+    ``output.passage_open_ends`` the wall is parted where a side wall runs on behind the gap
+    and is not seen to end; without it the first scored frames fail the floor."""
+    plane, scene = _score("junction", 5, tmp_path)
+    assert plane >= FLOOR and scene >= FLOOR, (plane, scene)
+    config = tmp_path / "off.toml"
+    config.write_text("[output]\npassage_open_ends = false\n")
+    out = tmp_path / "off"
+    seq = cached_random_scene(5, "junction", FRAMES)
+    assert main(["run", str(seq), "--out", str(out), "--quiet", "--config", str(config)]) == 0
+    assert json.loads((out / "metrics.json").read_text())["plane_accuracy"] < FLOOR

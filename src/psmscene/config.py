@@ -749,10 +749,10 @@ class OutputConfig:
         0.3, "m", "a wall that starts this close to a wall line's gap runs on from that gap"
     )
     passage_open_ends: bool = param(
-        False,
+        True,
         "",
-        "also part where the other wall runs on passage_open_depth and is not seen to end (off:"
-        " no change on the validation range, +0.19 / +0.17 on the development range)",
+        "also part where the other wall runs on passage_open_depth and is not seen to end"
+        " (on since 2026-12-25: validation 120 +0.08 / +0.07, development 40 +0.26 / +0.25)",
     )
     passage_open_depth: float = param(
         0.3,

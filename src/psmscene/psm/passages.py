@@ -12,7 +12,7 @@ within ``output.passage_tolerance`` of A's line and runs on behind A (on the sid
 the camera) for more than ``output.passage_depth`` -- or for more than
 ``output.passage_open_depth`` with its far end indefinite (not seen to end: the sensor's
 range or the view ends there, where a niche's sides would end at its back wall; only with
-``output.passage_open_ends``, off by default: it changed nothing on the validation range). The
+``output.passage_open_ends``, on since 2026-12-25; see its config text). The
 camera has seen B there through the gap, so the gap is the mouth of a passage. The pieces are separate walls of the output
 model; the first keeps A's id, each later one gets an id of its own for the rest of the
 run (:class:`PassageIds`).
