@@ -170,11 +170,9 @@ class BagSequence(PairedFrames):
             raise InputError(self.path, f"corrupt bag: {exc}") from None
         raise InputError(self.path, f"topic {topic}: message at {time} ns is missing")
 
-    def _decode(self, conn: Any, raw: bytes, depth: bool) -> np.ndarray:
+    def _depth(self, conn: Any, raw: bytes) -> np.ndarray:
         msg = _deserialize(self._reader, self.path, raw, conn.msgtype)
-        if depth:
-            return decode_depth_msg(msg, conn.msgtype, self.depth_unit, self.path, conn.topic)
-        return decode_color_msg(msg, conn.msgtype, self.path, conn.topic)
+        return decode_depth_msg(msg, conn.msgtype, self.depth_unit, self.path, conn.topic)
 
     def _colour(self, conn: Any, raw: bytes) -> tuple[np.ndarray, np.ndarray | None]:
         """(rgb, luma): a JPEG-compressed colour message also gives its own luminance, as a
@@ -236,13 +234,13 @@ class BagSequence(PairedFrames):
         c, raw = self._raw_at(self.topics.rgb, pair.rgb_time)
         colour = self._colour(c, raw)
         c, raw = self._raw_at(self.topics.depth, pair.depth_time)
-        return self._frame(pair, colour, self._decode(c, raw, depth=True))
+        return self._frame(pair, colour, self._depth(c, raw))
 
     def read_depth(self, i: int) -> np.ndarray:
         """Depth of pair i only (registered to colour when the bag needs it)."""
         pair = self.pairs[i]
         c, raw = self._raw_at(self.topics.depth, pair.depth_time)
-        return self._registered(self._decode(c, raw, depth=True))
+        return self._registered(self._depth(c, raw))
 
     def frames(
         self,
@@ -284,7 +282,7 @@ class BagSequence(PairedFrames):
                         frame = self._frame(
                             self.pairs[i],
                             self._colour(*parts["c"]),
-                            self._decode(*parts["d"], depth=True),
+                            self._depth(*parts["d"]),
                         )
                     except InputError as exc:
                         self._skip(i, exc)
