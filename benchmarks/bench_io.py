@@ -4,7 +4,8 @@
 
 Prints median milliseconds per frame (page cache warm: one untimed pass first) for:
 the file reads, colour decode (to RGB), a JPEG's luminance alone (``Frame.luma``), depth
-decode, depth conversion to metres, and ``RGBDSequence.read`` end to end, with and without
+decode (and OpenCV's time for it: psmscene.io.png), the label and overlay PNG writes
+(ours against OpenCV's), depth conversion to metres, and ``RGBDSequence.read`` end to end, with and without
 the colour (``colour=False``: what ``psmscene run`` reads for a frame it does not show);
 then ``open_sequence`` and a whole iteration with and
 without ``prefetch`` while the caller does ~20 ms of OpenCV work per frame.
@@ -20,6 +21,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
+from psmscene.io.png import encode_png, has_fast_deflate
 from psmscene.io.sequence import (
     decode_color,
     decode_depth_raw,
@@ -30,6 +32,9 @@ from psmscene.io.sequence import (
 )
 
 DEFAULT_SEQ = "/work/shared/data/real/tum_fr1_rpy"
+_NO_FILTER = [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
+LABEL_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3, *_NO_FILTER]
+OVERLAY_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, *_NO_FILTER]
 
 
 def median_ms(fn: Callable[[int], object], indices: list[int]) -> float:
@@ -92,12 +97,31 @@ def main() -> None:
             median_ms(lambda i: decode_depth_raw(depth_bytes[i], seq.pairs[i].depth_path), idx),
         ),
         (
+            "  of which OpenCV would take",
+            median_ms(lambda i: cv2.imdecode(depth_bytes[i], cv2.IMREAD_UNCHANGED), idx),
+        ),
+        (
             "depth -> float32 metres",
             median_ms(lambda i: depth_to_metres(raws[i], cam.depth_scale), idx),
         ),
         ("RGBDSequence.read (all)", median_ms(seq.read, idx)),
         ("RGBDSequence.read, colour=False", median_ms(lambda i: seq.read(i, colour=False), idx)),
     ]
+    if has_fast_deflate():  # the writes of a labelled frame (psmscene.io.png against OpenCV)
+        labels = {i: (raws[i] // 1000).astype(np.uint16) for i in idx}  # flat regions
+        colour = {i: decode_color(rgb_bytes[i], seq.pairs[i].rgb_path) for i in idx}
+        rows += [
+            ("label PNG encode", median_ms(lambda i: encode_png(labels[i]), idx)),
+            (
+                "  OpenCV (level 3, no filter)",
+                median_ms(lambda i: cv2.imencode(".png", labels[i], LABEL_PARAMS), idx),
+            ),
+            ("overlay PNG encode", median_ms(lambda i: encode_png(colour[i], 1), idx)),
+            (
+                "  OpenCV (level 1, no filter)",
+                median_ms(lambda i: cv2.imencode(".png", colour[i], OVERLAY_PARAMS), idx),
+            ),
+        ]
     print(f"{args.seq}: {len(seq)} frames, {cam.width}x{cam.height}, timing {len(idx)} frames")
     print(f"open_sequence (lists, file checks, camera, first frame): {1e3 * t_open:.1f} ms")
     for name, ms in rows:

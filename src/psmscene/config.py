@@ -763,7 +763,9 @@ class OutputConfig:
         True, "", "write overlays/STEM.png: scene labels over the colour frame (--no-overlays)"
     )
     overlay_alpha: float = param(0.45, "", "opacity of the label colours in the overlays")
-    overlay_png_compression: int = param(1, "", "zlib level of the overlay PNGs (0-9; 1: fast)")
+    overlay_png_compression: int = param(
+        1, "", "deflate level of the overlay PNGs (0-9; 1: fast; 0-3 by ISA-L when installed)"
+    )
     video_scale: float = param(
         0.5, "", "--video: the colour frame is scaled by this (the map panel is as high)"
     )

@@ -9,8 +9,9 @@ import numpy as np
 
 from psmscene.errors import InputError
 from psmscene.io.atomic import write_bytes_atomic
+from psmscene.io.png import decode_grey16, encode_png, has_fast_deflate
 
-# label images are large flat regions: without PNG row filtering zlib alone packs them as
+# OpenCV's parameters, without isal (psmscene.io.png). Label images are large flat regions: without PNG row filtering zlib alone packs them as
 # tightly, and encoding takes a third of the time (2.5 ms against 7 ms, 640x480)
 _PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 if hasattr(cv2, "IMWRITE_PNG_FILTER"):
@@ -26,6 +27,9 @@ def write_label_png(path: str | Path, labels: np.ndarray) -> None:
         if arr.size and (arr.min() < 0 or arr.max() > 65535):
             raise ValueError("label values must fit in uint16")
         arr = arr.astype(np.uint16)
+    if has_fast_deflate():
+        write_bytes_atomic(path, encode_png(arr))  # a seventh of OpenCV's time
+        return
     ok, buf = cv2.imencode(".png", arr, _PNG_PARAMS)
     if not ok:
         raise OSError(f"could not encode {path}")
@@ -38,7 +42,9 @@ def read_label_png(path: str | Path) -> np.ndarray:
     if not p.is_file():
         raise InputError(p, "no such label image")
     data = np.fromfile(p, dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    img = decode_grey16(data)
+    if img is None and data.size:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(p, "not a readable PNG (truncated or corrupt)")
     if img.ndim != 2 or img.dtype != np.uint16:

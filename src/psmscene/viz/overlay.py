@@ -80,10 +80,17 @@ def draw_legend(image: np.ndarray, entries: list[tuple[str, tuple[int, int, int]
 
 
 def write_overlay(path: str | Path, image_bgr: np.ndarray, compression: int) -> None:
-    """Write a BGR overlay as a PNG (zlib level ``compression``, 0-9, no row filter: the
-    adaptive filter choice costs more than the deflate) atomically."""
+    """Write a BGR overlay as a PNG atomically. Levels 0-3 deflate with ISA-L
+    (:func:`psmscene.io.png.encode_png`, "up" row filter: at level 1 a third of OpenCV's
+    time for a smaller file); higher levels, or without isal, OpenCV's zlib at level
+    ``compression`` (0-9) without row filter (the adaptive filter choice costs more than
+    the deflate)."""
     from psmscene.io.atomic import write_bytes_atomic
+    from psmscene.io.png import MAX_FAST_LEVEL, encode_png, has_fast_deflate
 
+    if has_fast_deflate() and 0 <= compression <= MAX_FAST_LEVEL:
+        write_bytes_atomic(path, encode_png(image_bgr, compression))
+        return
     params = [
         cv2.IMWRITE_PNG_COMPRESSION,
         compression,
