@@ -222,3 +222,13 @@ def test_without_isal_the_writers_fall_back_to_opencv(
     image = np.random.default_rng(2).integers(0, 256, (30, 40, 3), dtype=np.uint8)
     write_overlay(tmp_path / "o.png", image, 1)
     np.testing.assert_array_equal(cv2.imread(str(tmp_path / "o.png")), image)
+
+
+def test_a_strided_byte_array_is_read_too() -> None:
+    img = depth_like()
+    data = np.frombuffer(grey16_png(img, [1]), np.uint8)
+    spread = np.zeros(2 * data.size, np.uint8)
+    spread[::2] = data
+    out = decode_grey16(spread[::2])  # not contiguous
+    assert out is not None
+    np.testing.assert_array_equal(out, img)

@@ -11,8 +11,9 @@ from psmscene.errors import InputError
 from psmscene.io.atomic import write_bytes_atomic
 from psmscene.io.png import decode_grey16, encode_png, has_fast_deflate
 
-# OpenCV's parameters, without isal (psmscene.io.png). Label images are large flat regions: without PNG row filtering zlib alone packs them as
-# tightly, and encoding takes a third of the time (2.5 ms against 7 ms, 640x480)
+# OpenCV's parameters, used without isal (psmscene.io.png). Label images are large flat
+# regions: without PNG row filtering zlib alone packs them as tightly, and encoding takes a
+# third of the time (2.5 ms against 7 ms, 640x480)
 _PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 if hasattr(cv2, "IMWRITE_PNG_FILTER"):
     _PNG_PARAMS += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]

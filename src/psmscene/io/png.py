@@ -53,7 +53,10 @@ def decode_grey16(data: bytes | bytearray | memoryview | np.ndarray) -> np.ndarr
     The critical chunks' CRCs are checked, the zlib stream must end exactly where the image
     data does, and a ``tRNS`` chunk (which OpenCV would turn into an alpha channel) or any
     unknown critical chunk gives None."""
-    mv = memoryview(data).cast("B") if not isinstance(data, bytes) else memoryview(data)
+    try:
+        mv = memoryview(data).cast("B")
+    except TypeError:  # not C-contiguous
+        mv = memoryview(bytes(memoryview(data)))
     if mv[:8] != _SIGNATURE:
         return None
     pos, end = 8, len(mv)
