@@ -29,8 +29,8 @@ from psmscene.evaluation.ate import (
     absolute_trajectory_error,
     pooled_ate,
 )
+from psmscene.evaluation.contingency import label_tally
 from psmscene.evaluation.walls import WallMatch, compare_walls
-from psmscene.frames import CLUTTER, WALL_BASE
 from psmscene.io.atomic import write_json_atomic
 from psmscene.io.labels import read_label_png
 from psmscene.io.psm_json import read_walls
@@ -59,50 +59,32 @@ class FrameScore:
         return self.clutter / self.scored if self.scored else 0.0
 
 
-def _compact(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(distinct values ascending, index of each value among them), O(n) for uint16 values."""
-    present = np.bincount(values) > 0  # up to the largest value present
-    distinct = np.flatnonzero(present)
-    lut = np.cumsum(present) - 1
-    return distinct, lut[values]
-
-
 def frame_accuracy(pred: np.ndarray, gt: np.ndarray) -> FrameScore:
     """Score a predicted label image against ground truth (CONTRACT.md section 3).
 
     Both are (H, W) label images (0, 1 ground, 2 clutter, 100 + k wall k). Raises
-    ValueError if the shapes differ.
+    ValueError if the shapes differ. Ground, clutter and any other value below 100 must be
+    equal on both sides; predicted walls are matched one-to-one to true walls on the
+    pixel contingency table (:mod:`psmscene.evaluation.contingency`).
     """
     p_img = np.asarray(pred)
     g_img = np.asarray(gt)
     if p_img.shape != g_img.shape:
         raise ValueError(f"prediction shape {p_img.shape} != ground-truth shape {g_img.shape}")
-    g = g_img.astype(np.uint16, copy=False).ravel()
-    p = p_img.astype(np.uint16, copy=False).ravel()
-    # on the whole image (no gather of the scored pixels first): unlabelled truth (0) is
-    # below every class it is compared with
-    scored = int(np.count_nonzero(g))
-    clutter = int(np.count_nonzero(g == CLUTTER))
-    g_wall = g >= WALL_BASE
-    # ground, clutter (and any other non-wall value) must be equal on both sides
-    # (g - 1 wraps 0 round to 65535: the scored values below WALL_BASE are 1..WALL_BASE - 1)
-    scored_below = (g - np.uint16(1)) < np.uint16(WALL_BASE - 1)
-    correct = int(np.count_nonzero((p == g) & scored_below))
-    both = g_wall & (p >= WALL_BASE)
+    tally = label_tally(p_img, g_img)
+    correct = tally.correct_below
     matches: dict[int, int] = {}
-    if both.any():
-        pw, gw = p[both], g[both]
-        p_ids, pi = _compact(pw)
-        g_ids, gi = _compact(gw)
-        table = np.bincount(pi * len(g_ids) + gi, minlength=len(p_ids) * len(g_ids))
-        table = table.reshape(len(p_ids), len(g_ids))
-        rows, cols = max_weight_assignment(table)
-        agree = table[rows, cols]
+    if tally.table.size:
+        rows, cols = max_weight_assignment(tally.table)
+        agree = tally.table[rows, cols]
         correct += int(agree.sum())
+        p_ids, g_ids = tally.pred_walls, tally.true_walls
         matches = {
             int(p_ids[r]): int(g_ids[c]) for r, c, n in zip(rows, cols, agree, strict=True) if n
         }
-    return FrameScore(correct=correct, scored=scored, clutter=clutter, wall_matches=matches)
+    return FrameScore(
+        correct=correct, scored=tally.scored, clutter=tally.clutter, wall_matches=matches
+    )
 
 
 @dataclass(frozen=True, slots=True)
