@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from psmscene.io.atomic import write_bytes_atomic
+from psmscene.io.png import png_bytes
 from psmscene.psm.model import EndpointType, PSMHypothesis
 
 ENDPOINT_COLOURS = {
@@ -57,10 +58,7 @@ def draw_map(
     drawn plus ``margin`` metres, the legend outside the drawing, on its right; ``truth``
     (a model) is drawn under the walls in grey."""
     image = render_map(model, trajectory_xy, clutter_xyz, title, truth, max_clutter_points, margin)
-    ok, data = cv2.imencode(".png", image)
-    if not ok:  # pragma: no cover - OpenCV encodes any uint8 BGR image
-        raise RuntimeError("could not encode map.png")
-    write_bytes_atomic(path, data.tobytes())
+    write_bytes_atomic(path, png_bytes(image))
 
 
 def nice_ticks(lo: float, hi: float, pixels: float, min_gap: float = 60.0) -> np.ndarray:

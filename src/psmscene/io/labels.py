@@ -9,7 +9,7 @@ import numpy as np
 
 from psmscene.errors import InputError
 from psmscene.io.atomic import write_bytes_atomic
-from psmscene.io.png import decode_grey16, encode_png, has_fast_deflate
+from psmscene.io.png import decode_grey16, png_bytes
 
 # OpenCV's parameters, used without isal (psmscene.io.png). Label images are large flat
 # regions: without PNG row filtering zlib alone packs them as tightly, and encoding takes a
@@ -28,13 +28,7 @@ def write_label_png(path: str | Path, labels: np.ndarray) -> None:
         if arr.size and (arr.min() < 0 or arr.max() > 65535):
             raise ValueError("label values must fit in uint16")
         arr = arr.astype(np.uint16)
-    if has_fast_deflate():
-        write_bytes_atomic(path, encode_png(arr))  # a seventh of OpenCV's time
-        return
-    ok, buf = cv2.imencode(".png", arr, _PNG_PARAMS)
-    if not ok:
-        raise OSError(f"could not encode {path}")
-    write_bytes_atomic(path, buf.tobytes())
+    write_bytes_atomic(path, png_bytes(arr, _PNG_PARAMS))  # with isal a seventh of OpenCV's time
 
 
 def read_label_png(path: str | Path) -> np.ndarray:

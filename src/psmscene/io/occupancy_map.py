@@ -11,6 +11,7 @@ import numpy as np
 
 from psmscene.config import OccupancyConfig
 from psmscene.io.atomic import write_bytes_atomic, write_text_atomic
+from psmscene.io.png import png_bytes
 from psmscene.occupancy import FREE, OCCUPIED, OccupancyGrid, pgm_image
 
 PGM = "occupancy.pgm"
@@ -74,7 +75,4 @@ def write_occupancy(
     """Write occupancy.pgm, occupancy.yaml and occupancy.png into ``out_dir``."""
     write_bytes_atomic(out_dir / PGM, pgm_bytes(pgm_image(grid)))
     write_text_atomic(out_dir / YAML, map_yaml(grid, cfg))
-    ok, buf = cv2.imencode(".png", picture(grid, path_xy))
-    if not ok:
-        raise OSError(f"could not encode {out_dir / PNG}")
-    write_bytes_atomic(out_dir / PNG, buf.tobytes())
+    write_bytes_atomic(out_dir / PNG, png_bytes(picture(grid, path_xy)))

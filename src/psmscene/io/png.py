@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Sequence
 from types import ModuleType
 
 import numpy as np
@@ -29,7 +30,7 @@ try:  # pragma: no branch - which one depends on the install
 except ImportError:  # pragma: no cover - isal is a dependency on the common platforms
     _isal = None
 
-__all__ = ["DEFLATE", "decode_grey16", "encode_png", "has_fast_deflate"]
+__all__ = ["DEFLATE", "decode_grey16", "encode_png", "has_fast_deflate", "png_bytes"]
 
 #: the inflate / crc32 implementation in use: ISA-L's when installed, else Python's zlib
 DEFLATE: ModuleType = _isal if _isal is not None else zlib
@@ -153,6 +154,19 @@ def encode_png(image: np.ndarray, level: int = 1) -> bytes:
             _chunk(b"IEND", b""),
         )
     )
+
+
+def png_bytes(image: np.ndarray, opencv_params: Sequence[int] = ()) -> bytes:
+    """PNG bytes of an image (as :func:`encode_png` takes it): :func:`encode_png` at level 1
+    with isal, else OpenCV's encoder with ``opencv_params``."""
+    if _isal is not None:
+        return encode_png(image, 1)
+    import cv2
+
+    ok, buf = cv2.imencode(".png", np.asarray(image), list(opencv_params))
+    if not ok:  # pragma: no cover - OpenCV encodes any image encode_png takes
+        raise ValueError(f"could not encode a {image.dtype} image of shape {image.shape} as PNG")
+    return buf.tobytes()
 
 
 def _chunk(kind: bytes, payload: bytes) -> bytes:
