@@ -37,13 +37,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from psmscene.errors import ConfigError, InputError
 from psmscene.frames import CameraIntrinsics, Frame
 from psmscene.io.camera_file import resolve_camera
-from psmscene.io.png import decode_grey16
+from psmscene.io.png import decode_png
 from psmscene.io.sequence import PairedFrames, Unpaired, decode_color, decode_luma, is_jpeg
 from psmscene.io.tum_lists import ASSOCIATION_MAX_DIFF, ListEntry, associate
 from psmscene.registration import DepthRegistration, check_rigid, quaternion_matrix, register_depth
@@ -366,10 +365,7 @@ def decode_depth_msg(msg: Any, msgtype: str, unit: float, path: Path, topic: str
             raise InputError(
                 path, f"topic {topic}: compressed depth must be a 16-bit PNG ({msg.format!r})"
             )
-        png = memoryview(data)[start:]
-        raw = decode_grey16(png)
-        if raw is None:
-            raw = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+        raw = decode_png(np.frombuffer(data, np.uint8)[start:])
         if raw is None or raw.dtype != np.uint16 or raw.ndim != 2:
             raise InputError(path, f"topic {topic}: compressed depth is not a 16-bit PNG")
         return np.multiply(raw, np.float32(unit), dtype=np.float32)

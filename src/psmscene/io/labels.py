@@ -9,7 +9,7 @@ import numpy as np
 
 from psmscene.errors import InputError
 from psmscene.io.atomic import write_bytes_atomic
-from psmscene.io.png import decode_grey16, png_bytes
+from psmscene.io.png import decode_png, png_bytes
 
 # OpenCV's parameters, used without isal (psmscene.io.png). Label images are large flat
 # regions: without PNG row filtering zlib alone packs them as tightly, and encoding takes a
@@ -37,9 +37,7 @@ def read_label_png(path: str | Path) -> np.ndarray:
     if not p.is_file():
         raise InputError(p, "no such label image")
     data = np.fromfile(p, dtype=np.uint8)
-    img = decode_grey16(data)
-    if img is None and data.size:
-        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    img = decode_png(data)
     if img is None:
         raise InputError(p, "not a readable PNG (truncated or corrupt)")
     if img.ndim != 2 or img.dtype != np.uint16:

@@ -30,7 +30,7 @@ try:  # pragma: no branch - which one depends on the install
 except ImportError:  # pragma: no cover - isal is a dependency on the common platforms
     _isal = None
 
-__all__ = ["DEFLATE", "decode_grey16", "encode_png", "has_fast_deflate", "png_bytes"]
+__all__ = ["DEFLATE", "decode_grey16", "decode_png", "encode_png", "has_fast_deflate", "png_bytes"]
 
 #: the inflate / crc32 implementation in use: ISA-L's when installed, else Python's zlib
 DEFLATE: ModuleType = _isal if _isal is not None else zlib
@@ -116,6 +116,17 @@ def decode_grey16(data: bytes | bytearray | memoryview | np.ndarray) -> np.ndarr
     else:
         body = rows[:, 1:]
     return body.view(">u2").astype(np.uint16)
+
+
+def decode_png(data: np.ndarray) -> np.ndarray | None:
+    """Encoded image bytes (a uint8 array) -> the image as OpenCV's ``IMREAD_UNCHANGED``
+    gives it: :func:`decode_grey16` where it can, else OpenCV; None if neither can."""
+    img = decode_grey16(data)
+    if img is None and data.size:
+        import cv2
+
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    return img
 
 
 def encode_png(image: np.ndarray, level: int = 1) -> bytes:

@@ -65,7 +65,7 @@ import numpy as np
 from psmscene.errors import InputError
 from psmscene.frames import CameraIntrinsics, Frame
 from psmscene.io.camera_file import resolve_camera
-from psmscene.io.png import decode_grey16
+from psmscene.io.png import decode_png
 from psmscene.io.tum_lists import ASSOCIATION_MAX_DIFF, ListEntry, associate, read_tum_list, stem_of
 
 log = logging.getLogger(__name__)
@@ -222,12 +222,9 @@ def decode_luma(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
 def decode_depth_raw(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
     """Encoded depth PNG bytes -> (H, W) uint16 raw units; anything else is an InputError.
     A well-formed 16-bit grey PNG is read by :func:`psmscene.io.png.decode_grey16` (the same
-    pixels, in about half the time); everything else by OpenCV."""
-    fast = decode_grey16(data)
-    if fast is not None:
-        return fast
+    pixels, in about half the time); everything else by OpenCV (:func:`~psmscene.io.png.decode_png`)."""
     with _quiet_stderr() if quiet else _nullcontext():
-        raw = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+        raw = decode_png(data)
     if raw is None:
         raise _undecodable(path, data)
     if raw.dtype != np.uint16 or raw.ndim != 2:
