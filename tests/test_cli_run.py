@@ -264,3 +264,23 @@ def test_a_scored_run_imports_nothing_it_does_not_use(tmp_path: Path) -> None:
     )
     subprocess.run([sys.executable, "-c", code], check=True)
     assert (tmp_path / "o" / "metrics.json").is_file() and (tmp_path / "o" / "map.png").is_file()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_the_summary_gives_the_whole_process_time_by_the_wall_clock(tmp_path: Path) -> None:
+    """The summary's whole-process figure (start-up, first frame, the others, outputs) is
+    the process's wall time as a caller measures it, up to the process's exit (issue 13)."""
+    import subprocess
+    import sys
+    import time
+
+    seq = cached_scene("corner", seed=0, frames=12)
+    cmd = [sys.executable, "-m", "psmscene", "run", str(seq), "--out", str(tmp_path / "o")]
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    outer = time.perf_counter() - start
+    (line,) = [s for s in proc.stdout.splitlines() if s.strip().startswith("whole process")]
+    total = float(line.split()[2])
+    parts = [float(line.split(word)[1].split()[0]) for word in ("start-up", "first frame")]
+    assert "11 more" in line and all(p > 0 for p in parts)
+    assert outer - 0.3 <= total <= outer + 0.02

@@ -29,6 +29,7 @@ from psmscene.io.recorder import Recorder, Recording, Truth
 from psmscene.io.sources import FrameSource, add_source_options, open_source, options_from_args
 from psmscene.io.tum_lists import ASSOCIATION_MAX_DIFF
 from psmscene.presets import PRESETS, apply_preset
+from psmscene.process_age import process_age
 from psmscene.sync import realign
 
 if TYPE_CHECKING:
@@ -143,6 +144,24 @@ class SequenceRun:
     elapsed: float
     skipped: list[tuple[str, str]]
     lag_changes: list[tuple[int, int]] = field(default_factory=list)  # (frame, depth lag)
+    times: RunTimes | None = None  # where the whole process's time went
+
+
+@dataclass(slots=True)
+class RunTimes:
+    """Wall-clock seconds of the parts of a whole ``psmscene run`` process (issue 13)."""
+
+    startup: float | None  # from the OS starting the process to the first frame's read
+    first_frame: float  # the first frame: the compiled kernels load (or compile) on it
+    frames: float  # the other frames
+    outputs: float  # after the last frame: the final model, scores, files written
+
+    @property
+    def total(self) -> float | None:
+        """The whole process, as far as it has gone (None: the start-up is unknown)."""
+        if self.startup is None:
+            return None
+        return self.startup + self.first_frame + self.frames + self.outputs
 
 
 def run_sequence(
@@ -164,11 +183,15 @@ def run_sequence(
     recorder = Recorder(
         out, cfg, seq.path.name, video, getattr(seq, "rate", None), keep_labels=gt_dir is not None
     )
+    age = process_age()
     start = time.perf_counter()
+    first: float | None = None
     lag_changes: list[tuple[int, int]] = []
     interp, results = _results(seq, cfg, total, pipelined, viz, video is not None, lag_changes)
     seen: set[int] = set()
     for result in results:
+        if first is None:
+            first = time.perf_counter() - start
         recorder.add(result)
         seen.add(result.index)
         if viz is not None:
@@ -184,7 +207,9 @@ def run_sequence(
     recording = recorder.close(final, len(skipped), truth)
     if viz is not None:
         viz.close(final)
-    return SequenceRun(recording, final, elapsed, skipped, lag_changes)
+    first = elapsed if first is None else first
+    times = RunTimes(age, first, elapsed - first, time.perf_counter() - start - elapsed)
+    return SequenceRun(recording, final, elapsed, skipped, lag_changes, times)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -210,7 +235,7 @@ def execute(args: argparse.Namespace, cfg: Config, seq: FrameSource) -> int:
         r = run_sequence(seq, args.out, cfg, total, args.pipelined, advance, video, viz)
     recording, final, elapsed, skipped = r.recording, r.final, r.elapsed, r.skipped
     if not args.quiet:
-        print(format_summary(seq, recording, final, elapsed, skipped, r.lag_changes))
+        print(format_summary(seq, recording, final, elapsed, skipped, r.lag_changes, r.times))
     return 0
 
 
@@ -263,6 +288,20 @@ def input_lines(seq: FrameSource, skipped: list[tuple[str, str]]) -> list[str]:
     return lines
 
 
+def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
+    """The summary line of where the whole process's wall time went (issue 13): none when
+    the process's start time is unknown (not Linux) or no frame was interpreted."""
+    if times is None or times.total is None or frames < 1:
+        return []
+    assert times.startup is not None
+    rest = f", {frames - 1} more {times.frames:.2f} s" if frames > 1 else ""
+    return [
+        f"  whole process {times.total:.2f} s ({frames / times.total:.1f} fps): start-up "
+        f"{times.startup:.2f} s, first frame {times.first_frame:.2f} s (the compiled kernels "
+        f"load on it){rest}, outputs {times.outputs:.2f} s"
+    ]
+
+
 def format_summary(
     seq: FrameSource,
     rec: Recording,
@@ -270,6 +309,7 @@ def format_summary(
     elapsed: float,
     skipped: list[tuple[str, str]] | None = None,
     lag_changes: list[tuple[int, int]] | None = None,
+    times: RunTimes | None = None,
 ) -> str:
     """The report printed at the end of ``psmscene run``."""
     out = rec.out_dir
@@ -282,6 +322,7 @@ def format_summary(
         f"  frames        {rec.frames} in {elapsed:.1f} s ({fps:.1f} fps), skipped "
         f"{seq.skipped if skipped is None else len(skipped)}",
         *input_lines(seq, [] if skipped is None else skipped),
+        *whole_process_lines(rec.frames, times),
         f"  median ms     {stage_line}",
         f"  model         {len(final.model.walls)} walls, posterior {final.posterior:.2f}, "
         f"{final.hypotheses} hypotheses",
