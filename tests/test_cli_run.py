@@ -284,3 +284,19 @@ def test_the_summary_gives_the_whole_process_time_by_the_wall_clock(tmp_path: Pa
     parts = [float(line.split(word)[1].split()[0]) for word in ("start-up", "first frame")]
     assert "11 more" in line and all(p > 0 for p in parts)
     assert outer - 0.3 <= total <= outer + 0.02
+
+
+def test_the_whole_process_line_reads_back_and_is_left_out_when_unknown() -> None:
+    from psmscene.cli.run import RunTimes, parse_whole_process, whole_process_lines
+
+    times = RunTimes(startup=0.61, first_frame=0.42, frames=4.71, outputs=0.15)
+    (line,) = whole_process_lines(150, times)
+    got = parse_whole_process("psmscene run: a -> b\n" + line + "\n  median ms ...")
+    assert got == pytest.approx(
+        {"total": 5.89, "startup": 0.61, "first_frame": 0.42, "frames": 4.71, "outputs": 0.15}
+    )
+    (one,) = whole_process_lines(1, RunTimes(0.5, 0.4, 0.0, 0.1))
+    assert "more" not in one and parse_whole_process(one)["frames"] == 0.0  # type: ignore[index]
+    assert whole_process_lines(150, RunTimes(None, 0.4, 4.7, 0.1)) == []  # not Linux
+    assert whole_process_lines(0, times) == []
+    assert parse_whole_process("psmscene run: a -> b\n  frames 3 in 0.1 s") is None

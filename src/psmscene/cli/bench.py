@@ -123,15 +123,19 @@ def bench_process(
 
     import numpy as np
 
+    from psmscene.cli.run import parse_whole_process
     from psmscene.io.sequence import open_sequence
 
     n = len(open_sequence(path))
     n = n if frames is None else min(frames, n)
     walls: list[float] = []
     cpus: list[float] = []
+    parts: list[dict[str, float]] = []
     for _ in range(max(1, runs)):
         with tempfile.TemporaryDirectory(prefix="psmscene-bench-") as tmp:
-            cmd = [sys.executable, "-m", "psmscene", "run", str(path), "--out", tmp, "--quiet"]
+            # not --quiet: the summary says where the time went (the progress bar is drawn
+            # only on a terminal, so a captured run has none)
+            cmd = [sys.executable, "-m", "psmscene", "run", str(path), "--out", tmp]
             cmd += ["--label-every", str(label_every)]
             if frames is not None:
                 cmd += ["--max-frames", str(frames)]
@@ -147,8 +151,11 @@ def bench_process(
             return {"error": lines[-1] if lines else f"exit code {proc.returncode}"}
         walls.append(elapsed)
         cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+        part = parse_whole_process(proc.stdout)
+        if part is not None:
+            parts.append(part)
     wall = float(np.median(walls))
-    return {
+    out: dict[str, Any] = {
         "frames": n,
         "wall_s": wall,
         "cpu_s": float(np.median(cpus)),
@@ -156,6 +163,9 @@ def bench_process(
         "runs": len(walls),
         "wall_s_runs": walls,
     }
+    if len(parts) == len(walls):  # each run said where its time went (Linux)
+        out["parts_s"] = {k: float(np.median([p[k] for p in parts])) for k in parts[0]}
+    return out
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -296,6 +306,13 @@ def run(args: argparse.Namespace) -> int:
                     f"  whole process: psmscene run {pr['frames']} frames in {pr['wall_s']:.2f} s "
                     f"wall ({pr['fps']:.1f} fps), {pr['cpu_s']:.2f} s CPU{spread}"
                 )
+                if "parts_s" in pr:
+                    ps = pr["parts_s"]
+                    print(
+                        f"    of which start-up {ps['startup']:.2f} s, first frame "
+                        f"{ps['first_frame']:.2f} s, the other frames {ps['frames']:.2f} s, "
+                        f"outputs {ps['outputs']:.2f} s (as the run says, median)"
+                    )
         if args.pipelined:
             r["pipelined"] = bench_pipelined(path, cfg, args.frames, args.label_every)
             pl = r["pipelined"]

@@ -302,6 +302,32 @@ def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
     ]
 
 
+#: the parts of :func:`whole_process_lines`, as :func:`parse_whole_process` returns them
+WHOLE_PROCESS_PARTS = ("total", "startup", "first_frame", "frames", "outputs")
+
+
+def parse_whole_process(summary: str) -> dict[str, float] | None:
+    """The seconds of the whole-process line of a run's summary (:func:`whole_process_lines`)
+    by part (``WHOLE_PROCESS_PARTS``; ``frames`` 0 for a one-frame run), or None when the
+    summary has no such line."""
+    for line in summary.splitlines():
+        words = line.split()
+        if words[:2] != ["whole", "process"]:
+            continue
+        try:
+            got = {
+                "total": float(words[2]),
+                "startup": float(words[words.index("start-up") + 1]),
+                "first_frame": float(words[words.index("frame") + 1]),
+                "outputs": float(words[words.index("outputs") + 1]),
+            }
+            got["frames"] = float(words[words.index("more") + 1]) if "more" in words else 0.0
+        except (ValueError, IndexError):
+            return None
+        return got
+    return None
+
+
 def format_summary(
     seq: FrameSource,
     rec: Recording,
