@@ -123,7 +123,7 @@ def bench_process(
 
     import numpy as np
 
-    from psmscene.cli.run import parse_whole_process
+    from psmscene.cli.run import WHOLE_PROCESS_PARTS, parse_whole_process
     from psmscene.io.sequence import open_sequence
 
     n = len(open_sequence(path))
@@ -164,7 +164,7 @@ def bench_process(
         "wall_s_runs": walls,
     }
     if len(parts) == len(walls):  # each run said where its time went (Linux)
-        out["parts_s"] = {k: float(np.median([p[k] for p in parts])) for k in parts[0]}
+        out["parts_s"] = {k: float(np.median([p[k] for p in parts])) for k in WHOLE_PROCESS_PARTS}
     return out
 
 

@@ -151,7 +151,10 @@ class SequenceRun:
 class RunTimes:
     """Wall-clock seconds of the parts of a whole ``psmscene run`` process (issue 13)."""
 
-    startup: float | None  # from the OS starting the process to the first frame's read
+    # the process's age when the frame loop started (None: unknown, not Linux): for
+    # `psmscene run`, whose process runs one sequence, its start-up; a process that runs
+    # many (a batch worker) counts its earlier sequences in it too
+    startup: float | None
     first_frame: float  # the first frame: the compiled kernels load (or compile) on it
     frames: float  # the other frames
     outputs: float  # after the last frame: the final model, scores, files written
