@@ -300,8 +300,8 @@ def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
     rest = f", {frames - 1} more {times.frames:.2f} s" if frames > 1 else ""
     return [
         f"  whole process {times.total:.2f} s ({frames / times.total:.1f} fps): start-up "
-        f"{times.startup:.2f} s, first frame {times.first_frame:.2f} s (the compiled kernels "
-        f"load on it){rest}, outputs {times.outputs:.2f} s"
+        f"{times.startup:.2f} s, first frame {times.first_frame:.2f} s (numba's kernels load, "
+        f"or after an install compile, on it){rest}, outputs {times.outputs:.2f} s"
     ]
 
 
