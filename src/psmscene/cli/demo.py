@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from psmscene.cli.common import command_parser
@@ -26,7 +27,9 @@ def run(args: argparse.Namespace) -> int:
     from psmscene.cli import run as run_cmd
     from psmscene.synth.cache import cached_scene
 
+    start = time.perf_counter()
     seq = cached_scene(args.scene, frames=args.frames)
+    rendering = time.perf_counter() - start
     print(f"psmscene demo: scene '{args.scene}' at {seq}")
     print(
         f"  equivalent to: psmscene synth --scene {args.scene} --out {seq} && "
@@ -36,4 +39,5 @@ def run(args: argparse.Namespace) -> int:
     parser = argparse.ArgumentParser(prog="psmscene")
     run_cmd.add_parser(parser.add_subparsers(dest="command"))
     ns = parser.parse_args(["run", str(seq), "--out", str(args.out)])
+    ns.prior_work = ("finding or rendering the scene", rendering)  # part of the start-up
     return run_cmd.run(ns)

@@ -7,7 +7,7 @@ import gc
 import itertools
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -158,6 +158,7 @@ class RunTimes:
     first_frame: float  # the first frame: the compiled kernels load (or compile) on it
     frames: float  # the other frames
     outputs: float  # after the last frame: the final model, scores, files written
+    prior: tuple[str, float] | None = None  # other work of the process within its start-up
 
     @property
     def total(self) -> float | None:
@@ -237,8 +238,12 @@ def execute(args: argparse.Namespace, cfg: Config, seq: FrameSource) -> int:
         video = getattr(args, "video", None)  # `live` has no --video
         r = run_sequence(seq, args.out, cfg, total, args.pipelined, advance, video, viz)
     recording, final, elapsed, skipped = r.recording, r.final, r.elapsed, r.skipped
+    times = r.times
+    prior = getattr(args, "prior_work", None)  # `psmscene demo`: rendering the scene
+    if times is not None and prior is not None:
+        times = replace(times, prior=prior)
     if not args.quiet:
-        print(format_summary(seq, recording, final, elapsed, skipped, r.lag_changes, r.times))
+        print(format_summary(seq, recording, final, elapsed, skipped, r.lag_changes, times))
     return 0
 
 
@@ -298,9 +303,10 @@ def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
         return []
     assert times.startup is not None
     rest = f", {frames - 1} more {times.frames:.2f} s" if frames > 1 else ""
+    prior = f" ({times.prior[0]} {times.prior[1]:.2f} s of it)" if times.prior else ""
     return [
         f"  whole process {times.total:.2f} s ({frames / times.total:.1f} fps): start-up "
-        f"{times.startup:.2f} s, first frame {times.first_frame:.2f} s (numba's kernels load, "
+        f"{times.startup:.2f} s{prior}, first frame {times.first_frame:.2f} s (numba's kernels load, "
         f"or after an install compile, on it){rest}, outputs {times.outputs:.2f} s"
     ]
 
