@@ -41,12 +41,11 @@ def test_bench_times_by_the_wall_clock_on_one_core_with_the_whole_process(
     assert min(proc["wall_s_runs"]) <= proc["wall_s"] <= max(proc["wall_s_runs"])
     # the whole process includes start-up and writing: slower than the sum of its frames
     assert proc["wall_s"] > 3 * seq["total"]["median_ms"] / 1000.0
-    if Path("/proc/self/stat").exists():  # the runs say where their time went
-        parts = proc["parts_s"]
-        assert set(parts) == {"total", "startup", "first_frame", "frames", "outputs"}
-        assert parts["startup"] > 0 and parts["first_frame"] > 0
-        assert parts["total"] <= proc["wall_s"] + 0.02
-        assert "of which start-up" in said
+    parts = proc["parts_s"]  # the runs say where their time went
+    assert set(parts) == {"total", "startup", "first_frame", "frames", "outputs"}
+    assert parts["startup"] > 0 and parts["first_frame"] > 0
+    assert parts["total"] <= proc["wall_s"] + 0.02
+    assert "of which start-up" in said
 
 
 def test_bench_process_runs_below_one_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:

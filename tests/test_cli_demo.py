@@ -14,9 +14,9 @@ def test_demo_writes_the_pictures(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main(["demo", "--frames", "10", "--out", str(out)]) == 0
     said = capsys.readouterr().out
     assert "scores" in said
-    if Path("/proc/self/stat").exists():  # the start-up names the scene's rendering in it
-        (line,) = [s for s in said.splitlines() if s.strip().startswith("whole process")]
-        assert "(finding or rendering the scene" in line
+    # the start-up names the scene's rendering in it
+    (line,) = [s for s in said.splitlines() if s.strip().startswith("whole process")]
+    assert "(finding or rendering the scene" in line
     for name in ("map.png", "occupancy.png", "occupancy.yaml", "interpretation.json"):
         assert (out / name).is_file(), name
     assert [p.name for p in (out / "overlays").glob("*.png")] == ["0.000000.png"]

@@ -266,7 +266,6 @@ def test_a_scored_run_imports_nothing_it_does_not_use(tmp_path: Path) -> None:
     assert (tmp_path / "o" / "metrics.json").is_file() and (tmp_path / "o" / "map.png").is_file()
 
 
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_the_summary_gives_the_whole_process_time_by_the_wall_clock(tmp_path: Path) -> None:
     """The summary's whole-process figure (start-up, first frame, the others, outputs) is
     the process's wall time as a caller measures it, up to the process's exit (issue 13)."""
@@ -297,6 +296,8 @@ def test_the_whole_process_line_reads_back_and_is_left_out_when_unknown() -> Non
     )
     (one,) = whole_process_lines(1, RunTimes(0.5, 0.4, 0.0, 0.1))
     assert "more" not in one and parse_whole_process(one)["frames"] == 0.0  # type: ignore[index]
-    assert whole_process_lines(150, RunTimes(None, 0.4, 4.7, 0.1)) == []  # not Linux
     assert whole_process_lines(0, times) == []
+    (noted,) = whole_process_lines(2, RunTimes(3.0, 0.4, 0.1, 0.1, ("rendering", 2.5)))
+    assert "start-up 3.00 s (rendering 2.50 s of it)" in noted
+    assert parse_whole_process(noted)["startup"] == 3.0  # type: ignore[index]
     assert parse_whole_process("psmscene run: a -> b\n  frames 3 in 0.1 s") is None

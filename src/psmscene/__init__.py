@@ -6,4 +6,10 @@ model does not explain, after Tsai & Kuipers, "Handling Perceptual Clutter for R
 with Partial Model-Based Interpretations".
 """
 
+import time as _time
+
+#: (the process's CPU seconds, ``time.perf_counter()``) when psmscene was first imported:
+#: the clock of :func:`psmscene.process_age.process_age`
+IMPORTED_AT = (_time.process_time(), _time.perf_counter())
+
 __version__ = "0.1.0"

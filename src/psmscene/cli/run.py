@@ -151,20 +151,18 @@ class SequenceRun:
 class RunTimes:
     """Wall-clock seconds of the parts of a whole ``psmscene run`` process (issue 13)."""
 
-    # the process's age when the frame loop started (None: unknown, not Linux): for
+    # the process's age when the frame loop started (psmscene.process_age): for
     # `psmscene run`, whose process runs one sequence, its start-up; a process that runs
     # many (a batch worker) counts its earlier sequences in it too
-    startup: float | None
+    startup: float
     first_frame: float  # the first frame: the compiled kernels load (or compile) on it
     frames: float  # the other frames
     outputs: float  # after the last frame: the final model, scores, files written
     prior: tuple[str, float] | None = None  # other work of the process within its start-up
 
     @property
-    def total(self) -> float | None:
-        """The whole process, as far as it has gone (None: the start-up is unknown)."""
-        if self.startup is None:
-            return None
+    def total(self) -> float:
+        """The whole process, as far as it has gone."""
         return self.startup + self.first_frame + self.frames + self.outputs
 
 
@@ -298,10 +296,9 @@ def input_lines(seq: FrameSource, skipped: list[tuple[str, str]]) -> list[str]:
 
 def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
     """The summary line of where the whole process's wall time went (issue 13): none when
-    the process's start time is unknown (not Linux) or no frame was interpreted."""
-    if times is None or times.total is None or frames < 1:
+    no frame was interpreted."""
+    if times is None or frames < 1:
         return []
-    assert times.startup is not None
     rest = f", {frames - 1} more {times.frames:.2f} s" if frames > 1 else ""
     prior = f" ({times.prior[0]} {times.prior[1]:.2f} s of it)" if times.prior else ""
     return [
