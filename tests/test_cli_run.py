@@ -285,7 +285,7 @@ def test_the_summary_gives_the_whole_process_time_by_the_wall_clock(tmp_path: Pa
     assert outer - 0.3 <= total <= outer + 0.02
 
 
-def test_the_whole_process_line_reads_back_and_is_left_out_when_unknown() -> None:
+def test_the_whole_process_line_reads_back_and_is_left_out_without_frames() -> None:
     from psmscene.cli.run import RunTimes, parse_whole_process, whole_process_lines
 
     times = RunTimes(startup=0.61, first_frame=0.42, frames=4.71, outputs=0.15)
