@@ -26,7 +26,10 @@ far, the share where under 90 % of its pixels in gt/plane are labelled as a wall
 id) in labels/plane. The last column counts a wall in view by its gt/plane pixels instead
 (the first version of the measure): there a wall beyond the sensor's range owns the pixels
 of the clutter before it, and is "in view" though the camera never sees it
-(``psmscene.evaluation.wallloss``).
+(``psmscene.evaluation.wallloss``). Per family, a last row, *bound: walls seen so far*,
+gives the best Plane Accuracy a method could score that labels only walls it has seen:
+gt/plane scores a clutter pixel by the wall behind it even where no frame so far has shown
+that wall (``psmscene.evaluation.seen_bound``; the same for every method).
 """
 
 from __future__ import annotations
@@ -102,6 +105,7 @@ def _ransac(task: tuple[Path, Path]) -> str:
 
 def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
     """The table row of one finished (scene, method): its scores and wall loss."""
+    from psmscene.evaluation.seen_bound import seen_wall_bound
     from psmscene.evaluation.wallloss import wall_loss, walls_in_view
 
     scene, method, error, seconds = task
@@ -115,7 +119,7 @@ def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
     return {**row, "plane": m["plane_accuracy"], "scene": m["scene_accuracy"],
             "clutterness": m.get("clutterness"), "lost": lost, "eligible": eligible,
             "lost_plane_px": lost_p, "eligible_plane_px": eligible_p,
-            "seconds": seconds}  # fmt: skip
+            "plane_bound": seen_wall_bound(scene.seq), "seconds": seconds}  # fmt: skip
 
 
 def run_suite(
@@ -184,6 +188,17 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
                 f"| {family} | {method} | {len(sel)} | {100 * p[0]:.2f} | {100 * p[1]:.2f} | "
                 f"{100 * p[2]:.2f} | {100 * s[0]:.2f} | {100 * s[1]:.2f} | {100 * s[2]:.2f} | "
                 f"{100 * loss:.1f} % of {eligible} | {100 * loss_p:.1f} % of {eligible_p} |"
+            )
+        # the best Plane Accuracy of a method that labels only walls it has seen (the same
+        # for every method: a property of the scenes; psmscene.evaluation.seen_bound)
+        sel = [r for r in ok if r["method"] == methods[0] and family in ("all", r["family"])]
+        bounds = [r["plane_bound"] for r in sel if r.get("plane_bound") == r.get("plane_bound")]
+        if bounds:
+            b = _stats(bounds)
+            table[f"{family}/seen_wall_bound"] = {"scenes": len(bounds), "plane": b}
+            lines.append(
+                f"| {family} | *bound: walls seen so far* | {len(bounds)} | {100 * b[0]:.2f} | "
+                f"{100 * b[1]:.2f} | {100 * b[2]:.2f} | | | | | |"
             )
     errors = [r for r in rows if "error" in r]
     for r in errors:

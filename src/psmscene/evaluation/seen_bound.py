@@ -1,0 +1,43 @@
+"""The best Plane Accuracy a method could score that labels only walls it has seen (issue 10).
+
+``gt/plane`` gives every pixel the plane its ray meets, clutter ignored, so a pixel of a
+cabinet is scored by the wall behind it, even where no frame so far has shown any of that
+wall: a wall wholly hidden behind furniture, or beyond the sensor's range in a hall. No
+input up to that frame tells a method such a wall is there. A true wall counts as *seen* by
+a frame once ``gt/scene`` (its own visible surface) has shown any pixel of it in that frame
+or an earlier one. :func:`seen_wall_bound` is the mean over the labelled frames of the
+share of scored pixels whose true plane is not an unseen wall: an upper bound of the Plane
+Accuracy of CONTRACT.md section 3 for any causal method, and a generous one (a wall seen by
+one pixel counts as known). Scoring only: reads gt.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from psmscene.evaluation.wallloss import _stems, _truth
+
+
+def seen_wall_bound(seq: str | Path, label_every: int = 10) -> float:
+    """The mean over the frames ``i % label_every == 0`` of ``seq`` (with scored pixels)
+    of the share of their scored ``gt/plane`` pixels that do not belong to a true wall no
+    frame up to then has shown (module doc); NaN without such frames."""
+    seq = Path(seq)
+    seen: set[int] = set()
+    shares: list[float] = []
+    for i, stem in enumerate(_stems(seq)):
+        scene = _truth(seq / "gt" / "scene" / f"{stem}.png")
+        seen.update(np.unique(scene[scene >= 100]).tolist())
+        if i % label_every:
+            continue
+        plane = _truth(seq / "gt" / "plane" / f"{stem}.png")
+        scored = int(np.count_nonzero(plane))
+        if not scored:
+            continue
+        unseen = [k for k in np.unique(plane[plane >= 100]).tolist() if k not in seen]
+        hidden = int(np.count_nonzero(np.isin(plane, unseen))) if unseen else 0
+        shares.append(1.0 - hidden / scored)
+    return float(np.mean(shares)) if shares else math.nan
