@@ -27,9 +27,10 @@ id) in labels/plane. The last column counts a wall in view by its gt/plane pixel
 (the first version of the measure): there a wall beyond the sensor's range owns the pixels
 of the clutter before it, and is "in view" though the camera never sees it
 (``psmscene.evaluation.wallloss``). Per family, a last row, *bound: walls seen so far*,
-gives the best Plane Accuracy a method could score that labels only walls it has seen:
-gt/plane scores a clutter pixel by the wall behind it even where no frame so far has shown
-that wall (``psmscene.evaluation.seen_bound``; the same for every method).
+gives the best Plane Accuracy of a method that labels the walls it has seen perfectly and
+guesses none: gt/plane scores a clutter pixel by the wall behind it even where no frame so
+far has shown that wall (``psmscene.evaluation.seen_bound``; the same for every method; a
+method that extrapolates walls can beat it on some scenes).
 """
 
 from __future__ import annotations
@@ -189,8 +190,8 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
                 f"{100 * p[2]:.2f} | {100 * s[0]:.2f} | {100 * s[1]:.2f} | {100 * s[2]:.2f} | "
                 f"{100 * loss:.1f} % of {eligible} | {100 * loss_p:.1f} % of {eligible_p} |"
             )
-        # the best Plane Accuracy of a method that labels only walls it has seen (the same
-        # for every method: a property of the scenes; psmscene.evaluation.seen_bound)
+        # the best Plane Accuracy of a method that labels the walls it has seen and guesses
+        # none (a property of the scenes, the same for every method; seen_bound)
         sel = [r for r in ok if r["method"] == methods[0] and family in ("all", r["family"])]
         bounds = [r["plane_bound"] for r in sel if r.get("plane_bound") == r.get("plane_bound")]
         if bounds:

@@ -6,9 +6,12 @@ wall: a wall wholly hidden behind furniture, or beyond the sensor's range in a h
 input up to that frame tells a method such a wall is there. A true wall counts as *seen* by
 a frame once ``gt/scene`` (its own visible surface) has shown any pixel of it in that frame
 or an earlier one. :func:`seen_wall_bound` is the mean over the labelled frames of the
-share of scored pixels whose true plane is not an unseen wall: an upper bound of the Plane
-Accuracy of CONTRACT.md section 3 for any causal method, and a generous one (a wall seen by
-one pixel counts as known). Scoring only: reads gt.
+share of scored pixels whose true plane is not an unseen wall: the best Plane Accuracy of
+CONTRACT.md section 3 of a method that labels the walls it has seen perfectly and guesses
+none (generous: a wall seen by one pixel counts as known). It is not a bound on every
+method: pixels of an unseen wall can still come out right by extrapolation, e.g. a seen
+wall carried on behind clutter onto a collinear true wall that the truth counts as another
+(``val_tjunction``: ours 98.79 % against a bound of 97.94 %). Scoring only: reads gt.
 """
 
 from __future__ import annotations
