@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from psmscene.evaluation.wallloss import _stems, _truth
+from psmscene.evaluation.wallloss import read_truth, rgb_stems
 
 
 def seen_wall_bound(seq: str | Path, label_every: int = 10) -> float:
@@ -31,12 +31,12 @@ def seen_wall_bound(seq: str | Path, label_every: int = 10) -> float:
     seq = Path(seq)
     seen: set[int] = set()
     shares: list[float] = []
-    for i, stem in enumerate(_stems(seq)):
-        scene = _truth(seq / "gt" / "scene" / f"{stem}.png")
+    for i, stem in enumerate(rgb_stems(seq)):
+        scene = read_truth(seq / "gt" / "scene" / f"{stem}.png")
         seen.update(np.unique(scene[scene >= 100]).tolist())
         if i % label_every:
             continue
-        plane = _truth(seq / "gt" / "plane" / f"{stem}.png")
+        plane = read_truth(seq / "gt" / "plane" / f"{stem}.png")
         scored = int(np.count_nonzero(plane))
         if not scored:
             continue

@@ -47,13 +47,14 @@ class WallInView:
         return self.eligible and self.share < WALL_LABELLED
 
 
-def _stems(seq: Path) -> list[str]:
+def rgb_stems(seq: Path) -> list[str]:
+    """The stems of a sequence's colour frames in rgb.txt order (frame i is line i)."""
     lines = (seq / "rgb.txt").read_text().splitlines()
     return [ln.split()[1].rsplit("/", 1)[-1].rsplit(".", 1)[0]
             for ln in lines if ln.strip() and not ln.startswith("#")]  # fmt: skip
 
 
-def _truth(path: Path) -> np.ndarray:
+def read_truth(path: Path) -> np.ndarray:
     """A ground-truth label image; a missing or unreadable one is a FileNotFoundError
     naming it."""
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
@@ -78,12 +79,12 @@ def walls_in_view(
     seq, out = Path(seq), Path(out)
     seen: dict[int, int] = {}
     rows: list[WallInView] = []
-    for i, stem in enumerate(_stems(seq)):
-        gt = _truth(seq / "gt" / "plane" / f"{stem}.png")
+    for i, stem in enumerate(rgb_stems(seq)):
+        gt = read_truth(seq / "gt" / "plane" / f"{stem}.png")
         ids, counts = np.unique(gt[gt >= 100], return_counts=True)
         visible: dict[int, int] = {}
         if in_view == "visible":
-            scene = _truth(seq / "gt" / "scene" / f"{stem}.png")
+            scene = read_truth(seq / "gt" / "scene" / f"{stem}.png")
             vis_ids, vis_counts = np.unique(scene[scene >= 100], return_counts=True)
             visible = dict(zip(vis_ids.tolist(), vis_counts.tolist(), strict=True))
         for k in visible if in_view == "visible" else ids.tolist():
