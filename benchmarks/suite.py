@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -104,12 +105,14 @@ def _ransac(task: tuple[Path, Path]) -> str:
     return ""
 
 
-def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
-    """The table row of one finished (scene, method): its scores and wall loss."""
+def _row(task: tuple[Scene, str, str, float, bool]) -> dict[str, Any]:
+    """The table row of one finished (scene, method): its scores and wall loss; with the
+    last element true (the scene's first method), also the scene's bound of walls seen so
+    far, which is the same for every method."""
     from psmscene.evaluation.seen_bound import seen_wall_bound
     from psmscene.evaluation.wallloss import wall_loss, walls_in_view
 
-    scene, method, error, seconds = task
+    scene, method, error, seconds, with_bound = task
     row: dict[str, Any] = {"family": scene.family, "seed": scene.seed, "method": method}
     if error:
         return {**row, "error": error}
@@ -117,10 +120,12 @@ def _row(task: tuple[Scene, str, str, float]) -> dict[str, Any]:
     m = json.loads((out / "metrics.json").read_text())
     lost, eligible = wall_loss(walls_in_view(scene.seq, out))
     lost_p, eligible_p = wall_loss(walls_in_view(scene.seq, out, in_view="plane"))
+    if with_bound:
+        row["plane_bound"] = seen_wall_bound(scene.seq)
     return {**row, "plane": m["plane_accuracy"], "scene": m["scene_accuracy"],
             "clutterness": m.get("clutterness"), "lost": lost, "eligible": eligible,
             "lost_plane_px": lost_p, "eligible_plane_px": eligible_p,
-            "plane_bound": seen_wall_bound(scene.seq), "seconds": seconds}  # fmt: skip
+            "seconds": seconds}  # fmt: skip
 
 
 def run_suite(
@@ -150,7 +155,7 @@ def run_suite(
         tasks = [(s.seq, s.out("ransac")) for s in scenes]
         for s, err in zip(scenes, run_tasks(_ransac, tasks, engine, jobs), strict=True):
             done[(s.name, "ransac")] = (err, 0.0)
-    rows = [(s, m, *done[(s.name, m)]) for s in scenes for m in methods]
+    rows = [(s, m, *done[(s.name, m)], m == methods[0]) for s in scenes for m in methods]
     return run_tasks(_row, rows, engine, jobs)
 
 
@@ -193,7 +198,7 @@ def summarise(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> tuple[str
         # the best Plane Accuracy of a method that labels the walls it has seen and guesses
         # none (a property of the scenes, the same for every method; seen_bound)
         sel = [r for r in ok if r["method"] == methods[0] and family in ("all", r["family"])]
-        bounds = [r["plane_bound"] for r in sel if r.get("plane_bound") == r.get("plane_bound")]
+        bounds = [r["plane_bound"] for r in sel if not math.isnan(r.get("plane_bound", math.nan))]
         if bounds:
             b = _stats(bounds)
             table[f"{family}/seen_wall_bound"] = {"scenes": len(bounds), "plane": b}

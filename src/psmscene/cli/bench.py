@@ -163,7 +163,7 @@ def bench_process(
         "runs": len(walls),
         "wall_s_runs": walls,
     }
-    if len(parts) == len(walls):  # each run said where its time went (Linux)
+    if len(parts) == len(walls):  # each run said where its time went
         out["parts_s"] = {k: float(np.median([p[k] for p in parts])) for k in WHOLE_PROCESS_PARTS}
     return out
 
