@@ -303,8 +303,8 @@ def whole_process_lines(frames: int, times: RunTimes | None) -> list[str]:
     prior = f" ({times.prior[0]} {times.prior[1]:.2f} s of it)" if times.prior else ""
     return [
         f"  whole process {times.total:.2f} s ({frames / times.total:.1f} fps): start-up "
-        f"{times.startup:.2f} s{prior}, first frame {times.first_frame:.2f} s (numba's kernels load, "
-        f"or after an install compile, on it){rest}, outputs {times.outputs:.2f} s"
+        f"{times.startup:.2f} s{prior}, first frame {times.first_frame:.2f} s (numba's "
+        f"kernels load, or after an install compile, on it){rest}, outputs {times.outputs:.2f} s"
     ]
 
 

@@ -4,11 +4,12 @@ images and the overlays written.
 OpenCV's PNG codec runs zlib a row at a time; at 640x480 it takes 2.5 ms to read one of
 our depth images, 3.7 ms to write a label image and 13 ms to write an overlay
 (``benchmarks/bench_io.py``), a large part of a frame at 30 frames per second on one core.
-The formats here are the plain cases (a 16-bit grey image, an 8-bit colour image, no interlacing), so this module reads
-and writes them itself, with ISA-L's deflate (the ``isal`` package: about twice as fast as
-zlib to inflate, four times to deflate at its level 1) or, without it, Python's own zlib
-(reading only). The files are standard PNGs, and what is read is exactly what OpenCV
-reads (tests/test_png.py compares the two on PNGs of every row filter).
+The formats here are the plain cases (a 16-bit grey image, an 8-bit colour image, no
+interlacing), so this module reads and writes them itself, with ISA-L's deflate (the
+``isal`` package: about twice as fast as zlib to inflate, four times to deflate at its
+level 1) or, without it, Python's own zlib (reading only). The files are standard PNGs,
+and what is read is exactly what OpenCV reads (tests/test_png.py compares the two on PNGs
+of every row filter).
 
 :func:`decode_grey16` takes only a well-formed 16-bit grey PNG and returns None for
 anything else -- another format, a truncated or corrupt file, a transparency chunk, a

@@ -222,7 +222,8 @@ def decode_luma(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
 def decode_depth_raw(data: np.ndarray, path: Path, quiet: bool = True) -> np.ndarray:
     """Encoded depth PNG bytes -> (H, W) uint16 raw units; anything else is an InputError.
     A well-formed 16-bit grey PNG is read by :func:`psmscene.io.png.decode_grey16` (the same
-    pixels, in about half the time); everything else by OpenCV (:func:`~psmscene.io.png.decode_png`)."""
+    pixels, in about half the time); everything else by OpenCV
+    (:func:`~psmscene.io.png.decode_png`)."""
     with _quiet_stderr() if quiet else _nullcontext():
         raw = decode_png(data)
     if raw is None:
